@@ -1,0 +1,132 @@
+"""Engine benchmark: a dense, confined, polydisperse sphere packing stepped with rolling resistance on.
+
+The packing (size ratio 1.7, isotropic compaction to 400 kPa with μ = 0.1, porosity ≈ 0.40) is built
+once per N and seed and cached as NPZ; the timed run then uses the paper's law (Table 3: Emod 450 MPa,
+Kn/Ks 3, μ 0.6, μr 0.38) between fixed walls. One JSON line per N is printed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from . import packing
+from .law import ContactLaw
+from .measure import active_pairs, box_volume, porosity
+from .simulation import Simulation
+from .state import spheres
+from .walls import box
+
+PAPER_LAW = ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
+PREP_LAW = ContactLaw(emod=450e6, kn_ks=3.0, mu=0.1, mu_r=0.0)
+SIZES = (1000, 7500, 30000, 100000)
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("GRAINLAB_CACHE", Path.home() / ".cache" / "grainlab")) / "bench"
+
+
+def bench_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3):
+    """(pos [n, 3], radius [n], lo [3], hi [3]) of the benchmark packing, built or read from the cache."""
+    path = cache_dir() / f"packing-n{n}-seed{seed}.npz"
+    if path.exists():
+        with np.load(path, allow_pickle=False) as z:
+            return z["pos"], z["radius"], z["lo"], z["hi"]
+    rng = np.random.default_rng(seed)
+    radius = packing.uniform_radii(n, r_min, 1.7, rng)
+    parts, lo, hi = packing.lattice_cloud(radius, rng=rng)
+    sim = packing.compact(parts, lo, hi, PREP_LAW, p0, unbalanced_tol=0.1, stress_tol=0.02)
+    w = sim.walls
+    lo = np.array([w.point[w.index(f"{a}-"), k] for k, a in enumerate("xyz")])
+    hi = np.array([w.point[w.index(f"{a}+"), k] for k, a in enumerate("xyz")])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, pos=parts.pos, radius=parts.radius, lo=lo, hi=hi)
+    os.replace(tmp, path)
+    return parts.pos.copy(), parts.radius.copy(), lo, hi
+
+
+def bench_simulation(n: int, seed: int = 1) -> Simulation:
+    pos, radius, lo, hi = bench_packing(n, seed)
+    return Simulation(spheres(pos, radius), box(lo, hi, mu=PAPER_LAW.mu, mu_r=PAPER_LAW.mu_r), PAPER_LAW)
+
+
+def run_one(n: int, steps: int, seed: int = 1) -> dict:
+    t0 = time.perf_counter()
+    sim = bench_simulation(n, seed)
+    setup_s = time.perf_counter() - t0
+    sim.run(20)  # warm-up
+    contacts = []
+    rebuilds = sim.rebuilds
+    seconds = 0.0
+    chunk = max(steps // 10, 1)
+    done = 0
+    while done < steps:  # only sim.run is timed; contacts are counted between chunks
+        k = min(chunk, steps - done)
+        t0 = time.perf_counter()
+        sim.run(k)
+        seconds += time.perf_counter() - t0
+        done += k
+        contacts.append(int(active_pairs(sim).sum()))
+    c_mean = float(np.mean(contacts))
+    return {
+        "n": n,
+        "threads": numba.get_num_threads(),
+        "steps": steps,
+        "contacts_mean": c_mean,
+        "seconds_per_step": seconds / steps,
+        "particle_steps_per_s": n * steps / seconds,
+        "contact_updates_per_s": c_mean * steps / seconds,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "compile_s": None,  # set by main(): measured once per process, apart from run time
+        "setup_s": setup_s,
+        "engine_bytes_per_sphere": sim.nbytes() / n,
+        "neighbour_pairs_per_sphere": sim.contacts.n_pairs / n,
+        "rebuilds": sim.rebuilds - rebuilds,
+        "porosity": porosity(sim.particles, box_volume(sim.walls)),
+        "dt": sim.dt,
+    }
+
+
+def compile_kernels() -> float:
+    """Seconds to JIT-compile (or load from Numba's cache) every kernel of a step, on two spheres."""
+    t0 = time.perf_counter()
+    sim = Simulation(spheres([[0.0, 0.0, 1.5e-3], [0.0, 0.0, 3.45e-3]], [1e-3, 1e-3]),
+                     box([-1e-2] * 3, [1e-2] * 3), PAPER_LAW)
+    sim.run(2)
+    active_pairs(sim)
+    return time.perf_counter() - t0
+
+
+def main(sizes, steps: int, threads: int | None, seed: int, export: str | None = None) -> list[dict]:
+    if threads is not None:
+        numba.set_num_threads(threads)
+    compile_s = compile_kernels()
+    out = []
+    for n in sizes:
+        if export:
+            export_case(n, seed, Path(export) / f"n{n}", steps)
+        res = run_one(n, steps, seed)
+        res["compile_s"] = compile_s
+        print(json.dumps(res), flush=True)
+        out.append(res)
+    return out
+
+
+def export_case(n: int, seed: int, folder: Path, steps: int) -> None:
+    """Write the packing and the law for a peer code (benchmarks/peers/): packing.csv and case.json."""
+    pos, radius, lo, hi = bench_packing(n, seed)
+    sim = bench_simulation(n, seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    np.savetxt(folder / "packing.csv", np.column_stack([pos, radius]), delimiter=",", header="x,y,z,r",
+               comments="", fmt="%.17g")
+    case = {"box_lo": lo.tolist(), "box_hi": hi.tolist(), "emod": PAPER_LAW.emod, "kn_ks": PAPER_LAW.kn_ks,
+            "mu": PAPER_LAW.mu, "mu_r": PAPER_LAW.mu_r, "density": 2650.0, "dt": sim.dt, "damping": 0.7,
+            "steps": steps, "threads": numba.get_num_threads()}
+    (folder / "case.json").write_text(json.dumps(case, indent=1))

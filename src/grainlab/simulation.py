@@ -1,0 +1,188 @@
+"""The engine: one time step reads as the algorithm.
+
+    collider (rebuild the Verlet lists when needed) → interaction loops (narrow phase + law per pair
+    kind) → wall totals → integrator (gather forces, damping, leapfrog) → walls move → checks
+
+Classes here only configure and compose; the work is done by the stateless kernels they call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import interaction
+from .broadphase import default_skin
+from .contacts import ContactStore
+from .integrator import advance, body_timesteps
+from .law import ContactLaw
+from .state import SPHERE, Particles
+from .validate import check_number, check_vector
+from .walls import Walls, walls as make_walls
+
+
+class SimulationError(RuntimeError):
+    """A run stopped on a numerical blow-up; ``step``, ``bodies`` (ids) and ``cause`` say what and why."""
+
+    def __init__(self, message: str, step: int, bodies: tuple, cause: str):
+        super().__init__(message)
+        self.step = step
+        self.bodies = bodies
+        self.cause = cause
+
+
+class Simulation:
+    """A sphere assembly between walls.
+
+    particles   : :class:`grainlab.state.Particles`
+    walls       : :class:`grainlab.walls.Walls` or None
+    law         : :class:`grainlab.law.ContactLaw` (particle–particle; walls carry their own μ, μr)
+    dt          : time step, s; None → ``safety`` × critical estimate. A given dt must not exceed the estimate.
+    damping     : local damping coefficient α in [0, 1)
+    gravity     : [3] m/s²
+    skin        : Verlet skin, m; None → 10 % of the mean radius
+    safety      : factor on the critical time step for dt=None, in (0, 1]
+    max_overlap : a contact whose overlap exceeds this fraction of the smaller radius stops the run
+    """
+
+    def __init__(self, particles: Particles, walls: Walls | None = None, law: ContactLaw | None = None,
+                 dt: float | None = None, damping: float = 0.7, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
+                 safety: float = 0.8, max_overlap: float = 0.1):
+        if np.any(particles.kind != SPHERE):
+            raise NotImplementedError("only spheres are supported by this engine version")
+        self.particles = particles
+        self.walls = make_walls([], [], []) if walls is None else walls
+        self.law = ContactLaw() if law is None else law
+        self.damping = check_number("damping", damping, 0.0, 1.0, hi_open=True)
+        self.gravity = check_vector("gravity", gravity)
+        self.safety = check_number("safety", safety, 0.0, 1.0, lo_open=True)
+        self.max_overlap = check_number("max_overlap", max_overlap, 0.0, 1.0, lo_open=True)
+        self.skin = default_skin(particles.radius) if skin is None else check_number("skin", skin, 0.0, None,
+                                                                                     lo_open=True)
+        self._check_inside_walls()
+        self.walls.check_not_overlapping()
+        self.contacts = ContactStore.empty(particles.n)
+        self.step_count = 0
+        self.time = 0.0
+        self.rebuilds = 0
+        self.rebuild()
+        crit = self.critical_timestep()
+        if dt is None:
+            self.dt = self.safety * crit
+        else:
+            self.dt = check_number("dt", dt, 0.0, crit, lo_open=True)
+
+    # -- set-up ------------------------------------------------------------------------------------
+    def _check_inside_walls(self) -> None:
+        p, w = self.particles, self.walls
+        for k in range(w.n):
+            dist = (p.pos - w.point[k]) @ w.normal[k]
+            bad = np.nonzero(dist <= 0.0)[0]
+            if bad.size:
+                b = int(bad[0])
+                raise ValueError(f"body {int(p.id[b])} at {p.pos[b].tolist()} is behind wall {w.names[k]!r}: "
+                                 "every centre must lie on the side its normal points to")
+
+    def critical_timestep(self) -> float:
+        """Critical time step estimate for the current contacts, s (see :func:`integrator.body_timesteps`)."""
+        return float(self._body_timesteps().min()) if self.particles.n else math.inf
+
+    def _body_timesteps(self) -> np.ndarray:
+        return body_timesteps(self.particles, self.contacts, self.walls, self.law)
+
+    def scale_density(self, dt: float) -> None:
+        """Density scaling for quasi-static runs: raise each body's inertial mass (never its weight) just
+        enough that ``dt`` is ``safety`` × its critical time step, then use ``dt``."""
+        dt = check_number("dt", dt, 0.0, None, lo_open=True)
+        p = self.particles
+        p.mass_scale[:] = 1.0
+        need = (dt / (self.safety * self._body_timesteps())) ** 2
+        p.mass_scale[:] = np.maximum(1.0, need)
+        self.dt = dt
+
+    # -- the step ----------------------------------------------------------------------------------
+    def rebuild(self) -> None:
+        p, w = self.particles, self.walls
+        self.contacts.rebuild(p.pos, p.radius, self.skin, w.point, w.normal)
+        self._ref_pos = p.pos.copy()
+        self._ref_wall = w.point.copy()
+        self._needs_rebuild = False
+        self.rebuilds += 1
+
+    def _rebuild_walls(self) -> None:
+        p, w = self.particles, self.walls
+        self.contacts.rebuild_walls(p.pos, p.radius, self.skin, w.point, w.normal)
+        self._ref_wall = w.point.copy()
+
+    def step(self) -> None:
+        p, w, c, law = self.particles, self.walls, self.contacts, self.law
+        if self._needs_rebuild:
+            self.rebuild()
+        bad_pp, worst_pp = interaction.sphere_sphere(p.pos, p.vel, p.omega, p.radius, c.pi, c.pj, c.fs, c.mom,
+                                                     c.f, c.c, law.emod, law.kn_ks, law.mu, law.mu_r, self.dt,
+                                                     self.max_overlap)
+        bad_pw, worst_pw = interaction.sphere_wall(p.pos, p.vel, p.omega, p.radius, c.wp, c.ww, c.wfs, c.wmom,
+                                                   c.wf, c.wc, c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r,
+                                                   law.emod, law.kn_ks, self.dt, self.max_overlap)
+        interaction.wall_totals(c.ww, c.wf, c.wkn, w.n, w.force, w.stiffness)
+        if bad_pp or bad_pw:
+            self._fail_overlap(max(worst_pp, worst_pw))
+        moved, nonfinite = advance(p.pos, p.vel, p.omega, p.quat, p.force, p.torque, p.mass, p.inertia,
+                                   p.mass_scale, c.adj_start, c.adj, c.f, c.c, c.mom, c.wall_start, c.wf, c.wc,
+                                   c.wmom, self.gravity, self.damping, self.dt, self._ref_pos,
+                                   0.25 * self.skin * self.skin)
+        w.advance(self.dt)
+        self.step_count += 1
+        self.time += self.dt
+        if nonfinite:
+            self._fail_nonfinite()
+        if moved:
+            self._needs_rebuild = True
+        elif w.n and np.any(w.vel):
+            shift = np.abs(np.einsum("ij,ij->i", w.point - self._ref_wall, w.normal)).max()
+            if shift > 0.5 * self.skin:
+                self._rebuild_walls()
+
+    def run(self, steps: int, callback=None, every: int = 1) -> None:
+        """Advance ``steps`` steps; ``callback(sim)`` is called every ``every`` steps."""
+        steps = int(check_number("steps", steps, 0, None))
+        every = int(check_number("every", every, 1, None))
+        for k in range(steps):
+            self.step()
+            if callback is not None and (k + 1) % every == 0:
+                callback(self)
+
+    # -- diagnosis ---------------------------------------------------------------------------------
+    def _fail_overlap(self, worst: float) -> None:
+        p, c = self.particles, self.contacts
+        d = np.linalg.norm(p.pos[c.pj] - p.pos[c.pi], axis=1) if c.n_pairs else np.zeros(0)
+        ratio_pp = (p.radius[c.pi] + p.radius[c.pj] - d) / np.minimum(p.radius[c.pi], p.radius[c.pj])
+        dist_w = np.einsum("ij,ij->i", p.pos[c.wp] - self.walls.point[c.ww], self.walls.normal[c.ww])
+        ratio_pw = (p.radius[c.wp] - dist_w) / p.radius[c.wp]
+        if ratio_pp.size and (not ratio_pw.size or ratio_pp.max() >= ratio_pw.max()):
+            k = int(np.argmax(ratio_pp))
+            bodies = (int(p.id[c.pi[k]]), int(p.id[c.pj[k]]))
+            what = f"bodies {bodies[0]} and {bodies[1]}"
+        else:
+            k = int(np.argmax(ratio_pw))
+            bodies = (int(p.id[c.wp[k]]),)
+            what = f"body {bodies[0]} and wall {self.walls.names[c.ww[k]]!r}"
+        vmax = float(np.sqrt((p.vel**2).sum(axis=1)).max())
+        cause = (f"overlap {worst:.3g} of the radius exceeds max_overlap = {self.max_overlap:g}: the time step "
+                 f"(dt = {self.dt:.3g} s, critical ≈ {self.critical_timestep():.3g} s) is too large, or bodies or walls "
+                 f"move too fast (fastest body {vmax:.3g} m/s), or the stiffness is too low for the load")
+        raise SimulationError(f"step {self.step_count}: {what}: {cause}", self.step_count, bodies, cause)
+
+    def _fail_nonfinite(self) -> None:
+        p = self.particles
+        bad = ~np.isfinite(np.hstack([p.pos, p.vel, p.omega])).all(axis=1)
+        b = int(np.nonzero(bad)[0][0])
+        cause = ("non-finite position or velocity: the integration diverged, most likely a time step above "
+                 f"the critical one (dt = {self.dt:.3g} s) or a non-finite input")
+        raise SimulationError(f"step {self.step_count}: body {int(p.id[b])}: {cause}", self.step_count,
+                              (int(p.id[b]),), cause)
+
+    def nbytes(self) -> int:
+        """Bytes held by the engine's arrays (particles, walls, contact store)."""
+        return self.particles.nbytes() + self.walls.nbytes() + self.contacts.nbytes() + self._ref_pos.nbytes

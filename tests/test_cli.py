@@ -1,0 +1,49 @@
+"""The command line: version, benchmark output, and exit status 2 with one line on bad input."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+import grainlab
+
+
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "grainlab", *args], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, timeout=600)
+
+
+def test_version():
+    r = _cli("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"grainlab {grainlab.__version__}"
+
+
+@pytest.mark.parametrize("args,text", [
+    (["bench", "--n", "0"], "--n = '0': must be an integer >= 1"),
+    (["bench", "--steps", "x"], "--steps = 'x': must be an integer >= 1"),
+    (["bench", "--threads", "999"], "--threads = 999: must be in [1, "),
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+])
+def test_bad_options_exit_2_with_one_line(args, text):
+    r = _cli(*args)
+    assert r.returncode == 2
+    assert text in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_bench_prints_one_json_line_per_n(tmp_path):
+    r = _cli("bench", "--n", "300", "--steps", "20", env={"GRAINLAB_CACHE": str(tmp_path)})
+    assert r.returncode == 0, r.stderr
+    rows = [json.loads(line) for line in r.stdout.splitlines()]
+    assert len(rows) == 1
+    row = rows[0]
+    for key in ("n", "threads", "steps", "contacts_mean", "seconds_per_step", "particle_steps_per_s",
+                "contact_updates_per_s", "peak_rss_mb", "compile_s"):
+        assert key in row
+    assert row["n"] == 300 and row["steps"] == 20
+    assert row["contacts_mean"] > 300  # a dense packing in contact: Z > 2
+    assert 0.35 < row["porosity"] < 0.50
+    assert row["particle_steps_per_s"] == pytest.approx(300 / row["seconds_per_step"])
+    assert list(tmp_path.glob("bench/packing-n300-seed1.npz"))  # cached for the next run

@@ -1,0 +1,191 @@
+"""Whole-engine checks against closed-form solutions and conservation laws."""
+
+import math
+
+import numpy as np
+import pytest
+
+import grainlab as gl
+from grainlab import measure
+from grainlab.law import pair_stiffness, wall_stiffness
+
+G = 9.81
+RHO = 2650.0
+
+
+def _mass(r):
+    return RHO * 4.0 / 3.0 * math.pi * r**3
+
+
+@pytest.mark.parametrize("r1,r2", [(1e-3, 1e-3), (1e-3, 1.6e-3)])
+def test_head_on_collision_duration_and_energy(r1, r2):
+    """Undamped linear spring: contact lasts π·sqrt(m*/Kn), and the kinetic energy comes back."""
+    v0 = 0.05
+    p = gl.spheres([[0, 0, 0], [r1 + r2 + 1e-6, 0, 0]], [r1, r2], vel=[[v0, 0, 0], [-v0, 0, 0]])
+    sim = gl.Simulation(p, law=gl.ContactLaw(mu=0.6, mu_r=0.38), damping=0.0)
+    sim.dt = sim.critical_timestep() / 100.0
+    kn = pair_stiffness(450e6, 3.0, r1, r2)[0]
+    m1, m2 = _mass(r1), _mass(r2)
+    mstar = m1 * m2 / (m1 + m2)
+    e0 = measure.kinetic_energy(p)
+    in_contact = 0
+    for _ in range(20000):
+        sim.step()
+        in_contact += bool(np.any(sim.contacts.f != 0.0))
+        if in_contact and not np.any(sim.contacts.f != 0.0):
+            break
+    duration = in_contact * sim.dt
+    expected = math.pi * math.sqrt(mstar / kn)
+    assert duration == pytest.approx(expected, rel=0.01)  # spec: 1 %; the step resolves it to dt/T ≈ 0.3 %
+    assert measure.kinetic_energy(p) == pytest.approx(e0, rel=1e-3)  # restitution 1 up to O(dt) of leapfrog
+    assert np.all(sim.contacts.fs == 0.0)  # history dropped once the contact opened
+
+
+def _resting_sphere(r, law, wall_mu=0.6, wall_mur=0.38, damping=0.7):
+    kn = wall_stiffness(law.emod, law.kn_ks, r)[0]
+    overlap = _mass(r) * G / kn
+    walls = gl.walls([[0, 0, 0]], [[0, 0, 1]], ["floor"], mu=wall_mu, mu_r=wall_mur)
+    p = gl.spheres([[0, 0, r - overlap]], [r])
+    return gl.Simulation(p, walls, law, damping=damping, gravity=(0, 0, -G)), overlap
+
+
+def test_sphere_resting_on_wall_has_overlap_mg_over_kn():
+    r = 1e-3
+    sim, expected = _resting_sphere(r, gl.ContactLaw())
+    sim.particles.pos[0, 2] = r + 0.2 * r  # drop it from a small height and let damping settle it
+    sim.run(20000)
+    overlap = r - sim.particles.pos[0, 2]
+    assert overlap == pytest.approx(expected, rel=1e-6)  # static: only round-off and residual motion remain
+    assert sim.walls.force[0, 2] == pytest.approx(-_mass(r) * G, rel=1e-6)
+    assert sim.walls.stiffness[0] == pytest.approx(wall_stiffness(450e6, 3.0, r)[0], rel=1e-15)
+
+
+def test_sphere_sliding_on_wall_decelerates_at_mu_g_then_rolls_at_five_sevenths():
+    r, mu, v0 = 1e-3, 0.4, 0.02
+    sim, _ = _resting_sphere(r, gl.ContactLaw(mu_r=0.0), wall_mu=mu, wall_mur=0.0, damping=0.0)
+    sim.dt = sim.critical_timestep() / 20.0
+    sim.particles.vel[0, 0] = v0
+    t_slip = (2.0 / 7.0) * v0 / (mu * G)  # sliding ends when v = ω r
+    n_slip = int(t_slip / sim.dt)
+    v = np.empty(2 * n_slip)
+    for k in range(v.size):
+        sim.step()
+        v[k] = sim.particles.vel[0, 0]
+    t = (np.arange(v.size) + 1) * sim.dt
+    sliding = slice(n_slip // 10, n_slip * 8 // 10)
+    decel = -np.polyfit(t[sliding], v[sliding], 1)[0]
+    assert decel == pytest.approx(mu * G, rel=0.01)
+    rolling = v[n_slip * 11 // 10:]
+    assert rolling.mean() == pytest.approx(5.0 / 7.0 * v0, rel=0.01)
+    w = sim.particles.omega[0, 1]
+    assert w * r == pytest.approx(5.0 / 7.0 * v0, rel=0.01)  # rolls without slip
+
+
+def test_sphere_rolling_on_wall_stops_where_the_rolling_law_says():
+    """Pure rolling under a constant resisting moment μr·m·g·R: (m + I/R²) a = μr m g → d = 0.7 v0²/(μr g)."""
+    r, mu_r, v0 = 1e-3, 0.38, 0.01
+    sim, _ = _resting_sphere(r, gl.ContactLaw(), wall_mu=0.6, wall_mur=mu_r, damping=0.0)
+    sim.dt = sim.critical_timestep() / 10.0
+    sim.particles.vel[0, 0] = v0
+    sim.particles.omega[0, 1] = v0 / r
+    x0 = sim.particles.pos[0, 0]
+    expected = 0.7 * v0**2 / (mu_r * G)
+    for _ in range(int(3.0 * expected / v0 / sim.dt)):
+        sim.step()
+        if sim.particles.vel[0, 0] <= 0.0:
+            break
+    else:
+        pytest.fail("the sphere never stopped")
+    # the elastic parts (rolling spring μr m g /(Ks R) ≈ 1e-7 rad, overlap change) are below 1e-4 of d
+    assert sim.particles.pos[0, 0] - x0 == pytest.approx(expected, rel=0.01)
+
+
+def _gas(n=150, seed=0, mu=0.6, mu_r=0.38):
+    rng = np.random.default_rng(seed)
+    side = 0.02
+    k = int(math.ceil(n ** (1 / 3)))
+    grid = np.stack(np.meshgrid(*[np.arange(k)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)[:n]
+    pos = (grid + 0.5) * side / k
+    radius = rng.uniform(1e-3, 1.7e-3, n) * (side / k / 2 / 1.8e-3)
+    vel = rng.normal(0, 1.0, (n, 3))
+    omega = rng.normal(0, 200.0, (n, 3))
+    p = gl.spheres(pos, radius, vel=vel, omega=omega)
+    return gl.Simulation(p, law=gl.ContactLaw(mu=mu, mu_r=mu_r), damping=0.0)
+
+
+def _count_contacts(counter):
+    def callback(sim):
+        counter[0] += int(np.any(sim.contacts.f != 0.0, axis=1).sum())
+    return callback
+
+
+def test_momentum_conserved_in_a_wall_free_cloud():
+    sim = _gas()
+    p = sim.particles
+    p0 = (p.mass[:, None] * p.vel).sum(axis=0)
+    scale = (p.mass * np.linalg.norm(p.vel, axis=1)).sum()
+    l0 = (p.mass[:, None] * np.cross(p.pos, p.vel)).sum(axis=0) + (p.inertia * p.omega).sum(axis=0)
+    collisions = [0]
+    sim.run(4000, _count_contacts(collisions))
+    assert collisions[0] > 500  # contact-steps (≈ 5 per collision): about a hundred collisions
+    p1 = (p.mass[:, None] * p.vel).sum(axis=0)
+    np.testing.assert_allclose(p1, p0, atol=1e-13 * scale)  # pairwise-opposite forces: round-off only
+    l1 = (p.mass[:, None] * np.cross(p.pos, p.vel)).sum(axis=0) + (p.inertia * p.omega).sum(axis=0)
+    lscale = (p.mass * np.linalg.norm(np.cross(p.pos, p.vel), axis=1)).sum()
+    # torques balance exactly; leapfrog's staggered x and v leave an O(dt) drift, well below 1e-4
+    np.testing.assert_allclose(l1, l0, atol=1e-4 * lscale)
+
+
+def test_energy_conserved_without_damping_and_friction():
+    sim = _gas(mu=0.0, mu_r=0.0)
+    sim.dt = sim.critical_timestep() / 5.0
+    e0 = measure.kinetic_energy(sim.particles)
+    energies = []
+    contacts = [0]
+    for _ in range(60):
+        sim.run(100, _count_contacts(contacts))
+        energies.append(measure.kinetic_energy(sim.particles) + measure.elastic_energy(sim))
+    assert contacts[0] > 1000
+    assert sim.contacts.n_pairs and sim.rebuilds > 1
+    np.testing.assert_allclose(energies, e0, rtol=5e-3)  # leapfrog: bounded O(dt²) energy error
+
+
+def test_history_survives_neighbour_list_rebuilds():
+    r = 1e-3
+    sim, _ = _resting_sphere(r, gl.ContactLaw(mu_r=0.0), damping=0.0)
+    sim.particles.vel[0, 0] = 1e-4
+    sim.run(50)
+    fs = sim.contacts.wfs.copy()
+    assert np.linalg.norm(fs) > 0
+    sim.rebuild()
+    np.testing.assert_array_equal(sim.contacts.wfs, fs)
+
+
+def test_deterministic_across_thread_counts():
+    import numba
+
+    def run(threads):
+        numba.set_num_threads(threads)
+        try:
+            sim = _gas(seed=4)
+            sim.run(1500)
+            return sim.particles.pos.copy(), sim.particles.omega.copy()
+        finally:
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+    a = run(1)
+    b = run(numba.config.NUMBA_NUM_THREADS)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+
+
+def test_love_weber_equals_wall_stress_in_a_static_packing(confined_packing):
+    sim = confined_packing
+    v = measure.box_volume(sim.walls)
+    walls = measure.box_stress(sim.walls)
+    lw = np.diag(measure.love_weber_stress(sim, v))
+    np.testing.assert_allclose(lw, walls, rtol=0.02)
+    assert measure.unbalanced_force(sim) < 0.05  # static: the fixture relaxed it with the walls fixed
+    # the particle-particle part alone differs only by the boundary layer of wall contacts
+    lw_pp = np.diag(measure.love_weber_stress(sim, v, include_walls=False))
+    assert np.all(np.abs(lw_pp / walls - 1.0) < 0.15)
