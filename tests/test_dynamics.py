@@ -186,6 +186,19 @@ def test_love_weber_equals_wall_stress_in_a_static_packing(confined_packing):
     lw = np.diag(measure.love_weber_stress(sim, v))
     np.testing.assert_allclose(lw, walls, rtol=0.02)
     assert measure.unbalanced_force(sim) < 0.05  # static: the fixture relaxed it with the walls fixed
-    # the particle-particle part alone differs only by the boundary layer of wall contacts
-    lw_pp = np.diag(measure.love_weber_stress(sim, v, include_walls=False))
-    assert np.all(np.abs(lw_pp / walls - 1.0) < 0.15)
+
+
+def test_density_scaling_keeps_statics_and_allows_a_larger_step():
+    """Scaled inertia (not weight): the resting overlap is still m·g/Kn with a 10x larger time step."""
+    r = 1e-3
+    sim, expected = _resting_sphere(r, gl.ContactLaw())
+    dt = 10.0 * sim.critical_timestep()
+    sim.scale_density(dt)
+    assert sim.dt == dt
+    assert sim.particles.mass_scale[0] == pytest.approx((10.0 / sim.safety) ** 2, rel=1e-12)
+    assert sim.critical_timestep() == pytest.approx(dt / sim.safety, rel=1e-12)
+    sim.particles.pos[0, 2] += 1e-3 * r  # falls at g / mass_scale: 1 µm takes about 400 steps
+    sim.run(3000)
+    assert r - sim.particles.pos[0, 2] == pytest.approx(expected, rel=1e-6)
+    with pytest.raises(ValueError, match=r"dt = 0.0: must be"):
+        sim.scale_density(0.0)

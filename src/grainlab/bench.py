@@ -18,7 +18,7 @@ import numpy as np
 
 from . import packing
 from .law import ContactLaw
-from .measure import active_pairs, box_volume, porosity
+from .measure import active_pairs, active_wall_contacts, box_volume, porosity
 from .simulation import Simulation
 from .state import spheres
 from .walls import box
@@ -57,7 +57,14 @@ def bench_simulation(n: int, seed: int = 1) -> Simulation:
     return Simulation(spheres(pos, radius), box(lo, hi, mu=PAPER_LAW.mu, mu_r=PAPER_LAW.mu_r), PAPER_LAW)
 
 
+def current_rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
 def run_one(n: int, steps: int, seed: int = 1) -> dict:
+    bench_packing(n, seed)  # build or load the cached packing before the memory baseline
+    base_rss = current_rss_mb()
     t0 = time.perf_counter()
     sim = bench_simulation(n, seed)
     setup_s = time.perf_counter() - t0
@@ -67,13 +74,13 @@ def run_one(n: int, steps: int, seed: int = 1) -> dict:
     seconds = 0.0
     chunk = max(steps // 10, 1)
     done = 0
-    while done < steps:  # only sim.run is timed; contacts are counted between chunks
+    while done < steps:  # only sim.run is timed; contacts (sphere-sphere + sphere-wall) are counted between chunks
         k = min(chunk, steps - done)
         t0 = time.perf_counter()
         sim.run(k)
         seconds += time.perf_counter() - t0
         done += k
-        contacts.append(int(active_pairs(sim).sum()))
+        contacts.append(int(active_pairs(sim).sum()) + int(active_wall_contacts(sim).sum()))
     c_mean = float(np.mean(contacts))
     return {
         "n": n,
@@ -84,6 +91,7 @@ def run_one(n: int, steps: int, seed: int = 1) -> dict:
         "particle_steps_per_s": n * steps / seconds,
         "contact_updates_per_s": c_mean * steps / seconds,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "rss_growth_bytes_per_sphere": (current_rss_mb() - base_rss) * 2**20 / n,
         "compile_s": None,  # set by main(): measured once per process, apart from run time
         "setup_s": setup_s,
         "engine_bytes_per_sphere": sim.nbytes() / n,

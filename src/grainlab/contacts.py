@@ -59,9 +59,14 @@ class ContactStore:
     def nbytes(self) -> int:
         return sum(getattr(self, f).nbytes for f in self.__dataclass_fields__)
 
+    def _drop_outputs(self) -> None:
+        """Release the per-step outputs before a rebuild allocates new lists (lower peak memory)."""
+        self.f = self.c = self.adj = None
+
     def rebuild(self, pos, radius, skin, wall_point, wall_normal) -> None:
         """New neighbour lists; the history of pairs present in both lists is kept."""
         n = pos.shape[0]
+        self._drop_outputs()
         pi, pj = neighbour_pairs(pos, radius, skin)
         fs, mom = _carry(self.pi, self.pj, self.fs, self.mom, pi, pj, n)
         self.pi, self.pj, self.fs, self.mom = pi, pj, fs, mom
@@ -73,6 +78,7 @@ class ContactStore:
         """New body–wall list with margin 2·skin: bodies move at most one skin between two such rebuilds
         (half a skin on either side of the last full rebuild) and walls half a skin."""
         n = pos.shape[0]
+        self.wf = self.wc = self.wkn = None
         wp, ww = wall_pairs(pos, radius, 2.0 * skin, wall_point, wall_normal)
         nw = wall_point.shape[0]
         self.wfs, self.wmom = _carry(self.wp, self.ww, self.wfs, self.wmom, wp, ww, nw)

@@ -14,6 +14,30 @@ from numba import njit, prange
 from .law import linear_rolling, pair_stiffness, wall_stiffness
 
 
+@njit(cache=True, inline="always")
+def _open_row(k, fs, mom, f):
+    """The pair does not touch: its history is dropped and it exerts nothing."""
+    for a in range(3):
+        fs[k, a] = 0.0
+        mom[k, a] = 0.0
+        f[k, a] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _resolve_row(k, kn, ks, kr, rm, mu, mu_r, overlap, nx, ny, nz, dvx, dvy, dvz, dwx, dwy, dwz, spin, dt,
+                 fs, mom, f, c, pos, b, li):
+    """Apply the law to row k and store its history, force on body 1 and contact point pos[b] + li·n."""
+    fo, fsn, mn = linear_rolling(kn, ks, kr, rm, mu, mu_r, overlap, nx, ny, nz, dvx, dvy, dvz, dwx, dwy, dwz,
+                                 spin, dt, fs[k, 0], fs[k, 1], fs[k, 2], mom[k, 0], mom[k, 1], mom[k, 2])
+    for a in range(3):
+        f[k, a] = fo[a]
+        fs[k, a] = fsn[a]
+        mom[k, a] = mn[a]
+    c[k, 0] = pos[b, 0] + li * nx
+    c[k, 1] = pos[b, 1] + li * ny
+    c[k, 2] = pos[b, 2] + li * nz
+
+
 @njit(cache=True, parallel=True)
 def sphere_sphere(pos, vel, omega, radius, pi, pj, fs, mom, f, c, emod, kn_ks, mu, mu_r, dt, max_overlap):
     m = pi.shape[0]
@@ -30,10 +54,7 @@ def sphere_sphere(pos, vel, omega, radius, pi, pj, fs, mom, f, c, emod, kn_ks, m
         rs = ri + rj
         d2 = dx * dx + dy * dy + dz * dz
         if d2 >= rs * rs:
-            for a in range(3):
-                fs[k, a] = 0.0
-                mom[k, a] = 0.0
-                f[k, a] = 0.0
+            _open_row(k, fs, mom, f)
             continue
         d = math.sqrt(d2)
         nx, ny, nz = dx / d, dy / d, dz / d
@@ -52,16 +73,8 @@ def sphere_sphere(pos, vel, omega, radius, pi, pj, fs, mom, f, c, emod, kn_ks, m
         dvz = vel[j, 2] - lj * (wjx * ny - wjy * nx) - vel[i, 2] - li * (wix * ny - wiy * nx)
         spin = 0.5 * ((wix + wjx) * nx + (wiy + wjy) * ny + (wiz + wjz) * nz) * dt
         kn, ks, kr, rm = pair_stiffness(emod, kn_ks, ri, rj)
-        fo, fsn, mn = linear_rolling(kn, ks, kr, rm, mu, mu_r, overlap, nx, ny, nz, dvx, dvy, dvz,
-                                     wjx - wix, wjy - wiy, wjz - wiz, spin, dt,
-                                     fs[k, 0], fs[k, 1], fs[k, 2], mom[k, 0], mom[k, 1], mom[k, 2])
-        for a in range(3):
-            f[k, a] = fo[a]
-            fs[k, a] = fsn[a]
-            mom[k, a] = mn[a]
-        c[k, 0] = pos[i, 0] + li * nx
-        c[k, 1] = pos[i, 1] + li * ny
-        c[k, 2] = pos[i, 2] + li * nz
+        _resolve_row(k, kn, ks, kr, rm, mu, mu_r, overlap, nx, ny, nz, dvx, dvy, dvz, wjx - wix, wjy - wiy,
+                     wjz - wiz, spin, dt, fs, mom, f, c, pos, i, li)
     return n_bad, worst
 
 
@@ -81,10 +94,7 @@ def sphere_wall(pos, vel, omega, radius, wp, ww, fs, mom, f, c, kn_out, wall_poi
                  + (pos[p, 2] - wall_point[w, 2]) * nz)
         overlap = r - dist
         if overlap <= 0.0:
-            for a in range(3):
-                fs[k, a] = 0.0
-                mom[k, a] = 0.0
-                f[k, a] = 0.0
+            _open_row(k, fs, mom, f)
             kn_out[k] = 0.0
             continue
         ratio = overlap / r
@@ -98,16 +108,8 @@ def sphere_wall(pos, vel, omega, radius, wp, ww, fs, mom, f, c, kn_out, wall_poi
         dvz = wall_vel[w, 2] - vel[p, 2] - li * (wx * ny - wy * nx)
         spin = 0.5 * (wx * nx + wy * ny + wz * nz) * dt
         kn, ks, kr, rm = wall_stiffness(emod, kn_ks, r)
-        fo, fsn, mn = linear_rolling(kn, ks, kr, rm, wall_mu[w], wall_mur[w], overlap, nx, ny, nz,
-                                     dvx, dvy, dvz, -wx, -wy, -wz, spin, dt,
-                                     fs[k, 0], fs[k, 1], fs[k, 2], mom[k, 0], mom[k, 1], mom[k, 2])
-        for a in range(3):
-            f[k, a] = fo[a]
-            fs[k, a] = fsn[a]
-            mom[k, a] = mn[a]
-        c[k, 0] = pos[p, 0] + li * nx
-        c[k, 1] = pos[p, 1] + li * ny
-        c[k, 2] = pos[p, 2] + li * nz
+        _resolve_row(k, kn, ks, kr, rm, wall_mu[w], wall_mur[w], overlap, nx, ny, nz, dvx, dvy, dvz, -wx, -wy,
+                     -wz, spin, dt, fs, mom, f, c, pos, p, li)
         kn_out[k] = kn
     return n_bad, worst
 
