@@ -185,7 +185,8 @@ def test_love_weber_equals_wall_stress_in_a_static_packing(confined_packing):
     walls = measure.box_stress(sim.walls)
     lw = np.diag(measure.love_weber_stress(sim, v))
     np.testing.assert_allclose(lw, walls, rtol=0.02)
-    assert measure.unbalanced_force(sim) < 0.05  # static: the fixture relaxed it with the walls fixed
+    assert measure.unbalanced_force(sim) < 1e-3  # static: the fixture relaxed it with the walls fixed
+    assert walls.min() > 50e3  # and it still carries load
 
 
 def test_density_scaling_keeps_statics_and_allows_a_larger_step():
@@ -202,3 +203,40 @@ def test_density_scaling_keeps_statics_and_allows_a_larger_step():
     assert r - sim.particles.pos[0, 2] == pytest.approx(expected, rel=1e-6)
     with pytest.raises(ValueError, match=r"dt = 0.0: must be"):
         sim.scale_density(0.0)
+
+
+@pytest.mark.parametrize("mu,expected", [
+    (0.6, lambda s, c: 5.0 / 7.0 * G * s),  # μ ≥ (2/7) tan θ: rolls without slip
+    (0.05, lambda s, c: G * (s - 0.05 * c)),  # μ < (2/7) tan θ: slides
+])
+def test_sphere_on_an_inclined_wall(mu, expected):
+    """A wall of arbitrary orientation: acceleration along a 25° incline from the closed forms."""
+    theta = math.radians(25.0)
+    n = np.array([-math.sin(theta), 0.0, math.cos(theta)])  # inward normal of the incline
+    up_slope = np.array([math.cos(theta), 0.0, math.sin(theta)])  # unit tangent pointing up the slope
+    r = 1e-3
+    law = gl.ContactLaw(mu_r=0.0)
+    kn = wall_stiffness(law.emod, law.kn_ks, r)[0]
+    overlap = _mass(r) * G * math.cos(theta) / kn
+    walls = gl.walls([[0, 0, 0]], [n], ["incline"], mu=mu, mu_r=0.0)
+    x0 = (r - overlap) * n  # resting on the plane at its equilibrium overlap
+    p = gl.spheres([x0], [r])
+    sim = gl.Simulation(p, walls, law, damping=0.0, gravity=(0, 0, -G))
+    sim.dt = sim.critical_timestep() / 10.0
+    steps = 4000
+    t = steps * sim.dt
+    sim.run(steps)
+    along = -float((p.pos[0] - x0) @ up_slope)  # distance travelled down the slope
+    assert along == pytest.approx(0.5 * expected(math.sin(theta), math.cos(theta)) * t**2, rel=0.01)
+    assert abs(float(p.pos[0] @ n) - (r - overlap)) < 1e-3 * overlap + 1e-12  # stays on the plane
+
+
+def test_fixed_time_step_above_the_estimate_of_new_contacts_stops_the_run():
+    r = 1e-3
+    p = gl.spheres([[0, 0, 3 * r]], [r])
+    floor = gl.walls([[0, 0, 0]], [[0, 0, 1]], ["floor"])
+    sim = gl.Simulation(p, floor, gravity=(0, 0, -G))
+    sim.dt = sim.critical_timestep()  # the free-flight bound: one contact with an equal sphere
+    with pytest.raises(gl.SimulationError, match=r"fixed time step dt = .* exceeds the critical estimate"):
+        sim.run(100000)  # the wall contact (twice as stiff) enters the list before the sphere lands
+    assert p.pos[0, 2] > r  # stopped before touching

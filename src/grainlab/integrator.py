@@ -103,42 +103,37 @@ def advance(pos, vel, omega, quat, force, torque, mass, inertia, mass_scale,
 
 
 @njit(cache=True)
-def _body_stiffness(n, radius, pos, pi, pj, wp, ww, wall_point, wall_normal, emod, kn_ks):
-    """Per body: translational stiffness Σ max(Kn, Ks) and rotational Σ (Ks·l² + Kr) of its active contacts."""
+def _body_stiffness(n, radius, pi, pj, wp, emod, kn_ks):
+    """Per body: translational stiffness Σ max(Kn, Ks) and rotational Σ (Ks·R² + Kr) over every listed
+    neighbour pair, touching or not: no other contact can form before the next rebuild."""
     kt = np.zeros(n)
     kr = np.zeros(n)
     for k in range(pi.shape[0]):
         i = pi[k]
         j = pj[k]
-        d = math.sqrt((pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 + (pos[j, 2] - pos[i, 2]) ** 2)
-        if d < radius[i] + radius[j]:
-            kn, ks, krr, rm = pair_stiffness(emod, kn_ks, radius[i], radius[j])
-            kt[i] += max(kn, ks)
-            kt[j] += max(kn, ks)
-            kr[i] += ks * radius[i] ** 2 + krr
-            kr[j] += ks * radius[j] ** 2 + krr
+        kn, ks, krr, rm = pair_stiffness(emod, kn_ks, radius[i], radius[j])
+        kt[i] += max(kn, ks)
+        kt[j] += max(kn, ks)
+        kr[i] += ks * radius[i] ** 2 + krr
+        kr[j] += ks * radius[j] ** 2 + krr
     for k in range(wp.shape[0]):
         p = wp[k]
-        w = ww[k]
-        dist = ((pos[p, 0] - wall_point[w, 0]) * wall_normal[w, 0] + (pos[p, 1] - wall_point[w, 1]) * wall_normal[w, 1]
-                + (pos[p, 2] - wall_point[w, 2]) * wall_normal[w, 2])
-        if dist < radius[p]:
-            kn, ks, krr, rm = wall_stiffness(emod, kn_ks, radius[p])
-            kt[p] += max(kn, ks)
-            kr[p] += ks * radius[p] ** 2 + krr
+        kn, ks, krr, rm = wall_stiffness(emod, kn_ks, radius[p])
+        kt[p] += max(kn, ks)
+        kr[p] += ks * radius[p] ** 2 + krr
     return kt, kr
 
 
-def body_timesteps(particles, contacts, walls, law) -> np.ndarray:
+def body_timesteps(particles, contacts, law) -> np.ndarray:
     """PFC-style estimate sqrt(s·m_i / k_i) per body [n] (s), the smaller of translation and rotation.
 
-    k_i sums the body's active contacts; a body without contacts counts one contact with an equal
-    sphere. Leapfrog is stable for dt < sqrt(2 m / k) on a single contact, so the estimate carries a
-    margin of √2 before any safety factor.
+    k_i sums the body's neighbour pairs (every contact it can make before the next rebuild). A body
+    without any counts one contact with an equal sphere, which bounds its free flight. Leapfrog is
+    stable for dt < sqrt(2 m / k) on a single contact, so the estimate carries a margin of √2 before
+    any safety factor.
     """
     p = particles
-    kt, kr = _body_stiffness(p.n, p.radius, p.pos, contacts.pi, contacts.pj, contacts.wp, contacts.ww,
-                             walls.point, walls.normal, law.emod, law.kn_ks)
+    kt, kr = _body_stiffness(p.n, p.radius, contacts.pi, contacts.pj, contacts.wp, law.emod, law.kn_ks)
     alone = kt == 0.0
     if alone.any():
         r = p.radius[alone]
@@ -151,6 +146,6 @@ def body_timesteps(particles, contacts, walls, law) -> np.ndarray:
     return np.minimum(dt_t, dt_r)
 
 
-def critical_timestep(particles, contacts, walls, law) -> float:
+def critical_timestep(particles, contacts, law) -> float:
     """The smallest of :func:`body_timesteps`, s."""
-    return float(body_timesteps(particles, contacts, walls, law).min()) if particles.n else math.inf
+    return float(body_timesteps(particles, contacts, law).min()) if particles.n else math.inf

@@ -38,7 +38,9 @@ class Simulation:
     particles   : :class:`grainlab.state.Particles`
     walls       : :class:`grainlab.walls.Walls` or None
     law         : :class:`grainlab.law.ContactLaw` (particle–particle; walls carry their own μ, μr)
-    dt          : time step, s; None → ``safety`` × critical estimate. A given dt must not exceed the estimate.
+    dt          : time step, s. None (auto): ``safety`` × the critical estimate, recomputed at every
+                  neighbour-list rebuild. A given dt is kept fixed; it must not exceed the estimate, now
+                  or at any later rebuild (a ``SimulationError`` says so).
     damping     : local damping coefficient α in [0, 1)
     gravity     : [3] m/s²
     skin        : Verlet skin, m; None → 10 % of the mean radius
@@ -62,16 +64,39 @@ class Simulation:
                                                                                      lo_open=True)
         self._check_inside_walls()
         self.walls.check_not_overlapping()
+        if particles.n == 0:
+            raise ValueError("particles: 0 bodies; a simulation needs at least one")
         self.contacts = ContactStore.empty(particles.n)
         self.step_count = 0
         self.time = 0.0
         self.rebuilds = 0
+        self._dt_mode = "auto"
+        self._dt = math.nan
         self.rebuild()
-        crit = self.critical_timestep()
-        if dt is None:
-            self.dt = self.safety * crit
-        else:
-            self.dt = check_number("dt", dt, 0.0, crit, lo_open=True)
+        if dt is not None:
+            self.dt = dt
+
+    @property
+    def dt(self) -> float:
+        """Time step, s. Setting it fixes it, within (0, critical estimate]."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        self._dt = check_number("dt", value, 0.0, self.critical_timestep(), lo_open=True)
+        self._dt_mode = "fixed"
+
+    def _update_timestep(self) -> None:
+        """After a rebuild: auto dt follows the estimate; scaled runs rescale inertia; a fixed dt is checked."""
+        if self._dt_mode == "auto":
+            self._dt = self.safety * self.critical_timestep()
+        elif self._dt_mode == "scaled":
+            self._scale_inertia(self._dt)
+        elif self._dt > self.critical_timestep():
+            cause = (f"the fixed time step dt = {self._dt:.3g} s exceeds the critical estimate "
+                     f"{self.critical_timestep():.3g} s of the contacts that can now form; use dt=None (auto), "
+                     "a smaller dt, or density scaling")
+            raise SimulationError(f"step {self.step_count}: {cause}", self.step_count, (), cause)
 
     # -- set-up ------------------------------------------------------------------------------------
     def _check_inside_walls(self) -> None:
@@ -89,17 +114,20 @@ class Simulation:
         return float(self._body_timesteps().min()) if self.particles.n else math.inf
 
     def _body_timesteps(self) -> np.ndarray:
-        return body_timesteps(self.particles, self.contacts, self.walls, self.law)
+        return body_timesteps(self.particles, self.contacts, self.law)
 
     def scale_density(self, dt: float) -> None:
-        """Density scaling for quasi-static runs: raise each body's inertial mass (never its weight) just
-        enough that ``dt`` is ``safety`` × its critical time step, then use ``dt``."""
-        dt = check_number("dt", dt, 0.0, None, lo_open=True)
+        """Density scaling for quasi-static runs: from now on, step with ``dt`` and raise each body's
+        inertial mass (never its weight) just enough that ``dt`` is ``safety`` × its critical time step;
+        the factors are renewed at every neighbour-list rebuild."""
+        self._scale_inertia(check_number("dt", dt, 0.0, None, lo_open=True))
+        self._dt = dt
+        self._dt_mode = "scaled"
+
+    def _scale_inertia(self, dt: float) -> None:
         p = self.particles
         p.mass_scale[:] = 1.0
-        need = (dt / (self.safety * self._body_timesteps())) ** 2
-        p.mass_scale[:] = np.maximum(1.0, need)
-        self.dt = dt
+        p.mass_scale[:] = np.maximum(1.0, (dt / (self.safety * self._body_timesteps())) ** 2)
 
     # -- the step ----------------------------------------------------------------------------------
     def rebuild(self) -> None:
@@ -109,11 +137,13 @@ class Simulation:
         self._ref_wall = w.point.copy()
         self._needs_rebuild = False
         self.rebuilds += 1
+        self._update_timestep()
 
     def _rebuild_walls(self) -> None:
         p, w = self.particles, self.walls
         self.contacts.rebuild_walls(p.pos, p.radius, self.skin, w.point, w.normal)
         self._ref_wall = w.point.copy()
+        self._update_timestep()
 
     def step(self) -> None:
         p, w, c, law = self.particles, self.walls, self.contacts, self.law
