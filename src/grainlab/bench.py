@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import resource
+import sys
 import time
 from pathlib import Path
 
@@ -36,12 +37,17 @@ def bench_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3)
     """(pos [n, 3], radius [n], lo [3], hi [3]) of the benchmark packing, built or read from the cache."""
     path = cache_dir() / f"packing-n{n}-seed{seed}.npz"
     if path.exists():
-        with np.load(path, allow_pickle=False) as z:
-            return z["pos"], z["radius"], z["lo"], z["hi"]
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                out = z["pos"], z["radius"], z["lo"], z["hi"]
+            if out[0].shape == (n, 3) and out[1].shape == (n,):
+                return out
+        except (OSError, ValueError, KeyError, EOFError) as e:  # unreadable cache: rebuild it
+            sys.stderr.write(f"grainlab: rebuilding unreadable cached packing {path}: {e}\n")
     rng = np.random.default_rng(seed)
     radius = packing.uniform_radii(n, r_min, 1.7, rng)
     parts, lo, hi = packing.lattice_cloud(radius, rng=rng)
-    sim = packing.compact(parts, lo, hi, PREP_LAW, p0, unbalanced_tol=0.1, stress_tol=0.02)
+    sim = packing.compact(parts, lo, hi, PREP_LAW, p0, unbalanced_tol=0.1, stress_tol=0.02, progress=None)
     w = sim.walls
     lo = np.array([w.point[w.index(f"{a}-"), k] for k, a in enumerate("xyz")])
     hi = np.array([w.point[w.index(f"{a}+"), k] for k, a in enumerate("xyz")])
@@ -63,7 +69,9 @@ def current_rss_mb() -> float:
 
 
 def run_one(n: int, steps: int, seed: int = 1) -> dict:
+    t0 = time.perf_counter()
     bench_packing(n, seed)  # build or load the cached packing before the memory baseline
+    packing_s = time.perf_counter() - t0
     base_rss = current_rss_mb()
     t0 = time.perf_counter()
     sim = bench_simulation(n, seed)
@@ -94,6 +102,7 @@ def run_one(n: int, steps: int, seed: int = 1) -> dict:
         "rss_growth_bytes_per_sphere": (current_rss_mb() - base_rss) * 2**20 / n,
         "compile_s": None,  # set by main(): measured once per process, apart from run time
         "setup_s": setup_s,
+        "packing_s": packing_s,  # building (first use) or reading the cached packing
         "engine_bytes_per_sphere": sim.nbytes() / n,
         "neighbour_pairs_per_sphere": sim.contacts.n_pairs / n,
         "rebuilds": sim.rebuilds - rebuilds,

@@ -7,6 +7,7 @@ deposition) build on these pieces.
 from __future__ import annotations
 
 import numpy as np
+from tqdm import tqdm
 
 from .law import ContactLaw
 from .measure import box_stress, unbalanced_force
@@ -49,7 +50,8 @@ def lattice_cloud(radius: np.ndarray, aspect=(2.0, 2.0, 3.0), rng: np.random.Gen
 
 def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: float = 0.0,
             stress_tol: float = 0.01, unbalanced_tol: float = 0.01, max_steps: int = 200_000,
-            damping: float = 0.7, check_every: int = 100, growth_per_check: float = 5e-3) -> Simulation:
+            damping: float = 0.7, check_every: int = 100, growth_per_check: float = 5e-3,
+            progress: bool | None = False) -> Simulation:
     """Isotropic compaction to the mean pressure ``p0`` (Pa) between six walls.
 
     Two stages: the radii grow in place (one size factor for all, so the size distribution keeps its
@@ -57,13 +59,16 @@ def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: f
     stress reaches ``p0``, so that bodies rearrange locally instead of being swept across the box;
     then the six walls are servo-controlled to ``p0``. Stops when every wall stress is within
     ``stress_tol`` of p0 and the unbalanced-force ratio is below ``unbalanced_tol``; raises
-    ``RuntimeError`` after ``max_steps``.
+    ``RuntimeError`` after ``max_steps``. ``progress``: a bar on stderr (None: only on a terminal)
+    showing the worst wall-stress error, the unbalanced force and the porosity.
     """
     p0 = check_number("p0", p0, 0.0, None, lo_open=True)
     walls = box(lo, hi, mu=wall_mu, mu_r=0.0)
     sim = Simulation(particles, walls, law, damping=damping)
     servo = StressServo(walls, {name: p0 for name in walls.names}, vmax=1e-3 * float(particles.radius.mean()) / sim.dt)
     growing = True
+    bar = tqdm(total=100, desc="compaction", unit="%", disable=None if progress is None else not progress,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining} {postfix}")
     for _ in range(0, max_steps, check_every):
         if growing:
             growing = float(box_stress(walls).mean()) < p0
@@ -74,9 +79,17 @@ def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: f
             if not growing:
                 servo.update(sim.dt)
             sim.step()
-        if not growing and np.all(np.abs(servo.error()) < stress_tol) and unbalanced_force(sim) < unbalanced_tol:
+        err = float(np.abs(servo.error()).max())
+        ub = unbalanced_force(sim)
+        # progress: stress build-up to p0 (growth), then convergence of both criteria (servo)
+        done = 50.0 * min(1.0, 1.0 - err) if growing else 50.0 + 50.0 * min(1.0, stress_tol / max(err, 1e-12), unbalanced_tol / max(ub, 1e-12))
+        bar.update(max(0.0, done - bar.n))
+        bar.set_postfix_str(f"stress error {err:.3f}, unbalanced {ub:.3g}, steps {sim.step_count}")
+        if not growing and err < stress_tol and ub < unbalanced_tol:
             walls.vel[:] = 0.0
+            bar.close()
             return sim
+    bar.close()
     raise RuntimeError(f"compaction to p0 = {p0:g} Pa did not converge in {max_steps} steps: wall stresses "
                        f"{box_stress(walls).round(0).tolist()} Pa, unbalanced force {unbalanced_force(sim):.3g}")
 
