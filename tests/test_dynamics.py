@@ -151,18 +151,56 @@ def test_energy_conserved_without_damping_and_friction():
 
 
 def test_history_survives_neighbour_list_rebuilds():
+    """A sheared contact keeps its history when a new pair enters the list ahead of it."""
     r = 1e-3
-    sim, _ = _resting_sphere(r, gl.ContactLaw(mu_r=0.0), damping=0.0)
-    sim.particles.vel[0, 0] = 1e-4
-    sim.run(50)
-    fs = sim.contacts.wfs.copy()
-    assert np.linalg.norm(fs) > 0
+    # bodies 1 and 2 form a column squeezed between a floor and a lid; 2 slides and spins on 1
+    walls = gl.walls([[0, 0, 0], [0, 0, 4 * r - 3e-6]], [[0, 0, 1], [0, 0, -1]], ["floor", "lid"], mu=0.0, mu_r=0.0)
+    p = gl.spheres([[0.0, 0.01, r], [0, 0, r - 1e-6], [0, 0, 3 * r - 2e-6]], [r, r, r],
+                   vel=[[0, 0, 0], [0, 0, 0], [1e-3, 0, 0]], omega=[[0, 0, 0], [0, 0, 0], [0, 1.0, 0]])
+    sim = gl.Simulation(p, walls, gl.ContactLaw(mu=10.0, mu_r=10.0), damping=0.0)
+    sim.run(20)
+    c = sim.contacts
+    assert (c.pi.tolist(), c.pj.tolist()) == ([1], [2])
+    fs, mom = c.fs[0].copy(), c.mom[0].copy()
+    assert np.linalg.norm(fs) > 0 and np.linalg.norm(mom) > 0
+    p.pos[0] = [-2 * r - 0.5 * sim.skin, 0, r]  # body 0 now within the skin of body 1, not touching
     sim.rebuild()
-    np.testing.assert_array_equal(sim.contacts.wfs, fs)
+    assert (c.pi.tolist(), c.pj.tolist()) == ([0, 1], [1, 2])  # the sheared pair moved to row 1
+    np.testing.assert_array_equal(c.fs[1], fs)
+    np.testing.assert_array_equal(c.mom[1], mom)
+    np.testing.assert_array_equal(c.fs[0], 0.0)
+
+
+def test_wall_outputs_stay_consistent_while_a_wall_moves():
+    """Wall-list rebuilds (moving lid) never hide the wall contacts from the measurements."""
+    r = 1e-3
+    walls = gl.box([-5e-3, -5e-3, 0.0], [5e-3, 5e-3, 2 * r + 0.5e-3])
+    walls.vel[walls.index("z+")] = [0, 0, -0.1]
+    p = gl.spheres([[0, 0, r - 1e-7], [2.5e-3, 0, r - 1e-7]], [r, r])
+    sim = gl.Simulation(p, walls, gl.ContactLaw(), gravity=(0, 0, -G))
+    wall_rebuilds = 0
+    touched = False
+    for _ in range(20000):
+        ref = sim._ref_wall.copy()
+        sim.step()
+        wall_rebuilds += not np.array_equal(ref, sim._ref_wall)
+        c = sim.contacts
+        total = np.zeros((walls.n, 3))
+        np.add.at(total, c.ww, -c.wf)
+        np.testing.assert_allclose(total, walls.force, rtol=1e-12, atol=1e-18)
+        if walls.force[walls.index("z+"), 2] > 0:
+            touched = True
+            break
+    assert wall_rebuilds > 3 and touched
+    v = measure.box_volume(walls)
+    assert np.isfinite(measure.love_weber_stress(sim, v)).all()
 
 
 def test_deterministic_across_thread_counts():
     import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs at least 2 threads to compare with 1")
 
     def run(threads):
         numba.set_num_threads(threads)

@@ -112,3 +112,32 @@ def test_run_arguments():
         sim.run(-1)
     with pytest.raises(ValueError, match=r"every = 0: must be"):
         sim.run(1, every=0)
+
+
+def test_starting_overlaps_are_refused():
+    with pytest.raises(ValueError, match=r"bodies 0 and 1 start with an overlap of 0.5 of the smaller radius"):
+        gl.Simulation(gl.spheres([[0, 0, 0], [1.5e-3, 0, 0]], [1e-3, 1e-3]))
+    with pytest.raises(ValueError, match=r"bodies 0 and 1 start with an overlap of 2"):
+        gl.Simulation(gl.spheres([[0, 0, 0], [0, 0, 0]], [1e-3, 1e-3]))
+    with pytest.raises(ValueError, match=r"body 0 starts with an overlap of 0.5 of its radius with wall 'floor'"):
+        gl.Simulation(gl.spheres([[0, 0, 0.5e-3]], [1e-3]), gl.walls([[0, 0, 0]], [[0, 0, 1]], ["floor"]))
+
+
+def test_replacing_the_law_rederives_or_rechecks_the_time_step():
+    sim = gl.Simulation(_pair())
+    dt = sim.dt
+    sim.law = gl.ContactLaw(emod=4 * 450e6)
+    assert sim.dt == pytest.approx(dt / 2, rel=1e-12)  # auto: dt ∝ 1/sqrt(Emod)
+    sim.dt = sim.dt  # fixed from now on
+    with pytest.raises(gl.SimulationError, match="exceeds the critical estimate"):
+        sim.law = gl.ContactLaw(emod=16 * 450e6)
+    with pytest.raises(ValueError, match=r"law = 3: must be a grainlab.ContactLaw"):
+        sim.law = 3
+
+
+def test_measurement_volumes_are_checked():
+    sim = gl.Simulation(_pair())
+    with pytest.raises(ValueError, match=r"volume = 0.0: must be"):
+        gl.measure.love_weber_stress(sim, 0.0)
+    with pytest.raises(ValueError, match=r"volume = -1.0: must be"):
+        gl.measure.porosity(sim.particles, -1.0)

@@ -57,6 +57,8 @@ def sphere_sphere(pos, vel, omega, radius, pi, pj, fs, mom, f, c, emod, kn_ks, m
             _open_row(k, fs, mom, f)
             continue
         d = math.sqrt(d2)
+        if d == 0.0:  # coincident centres: any direction is a normal
+            d, dx, dy, dz = 1e-300, 1e-300, 0.0, 0.0
         nx, ny, nz = dx / d, dy / d, dz / d
         overlap = rs - d
         ratio = overlap / min(ri, rj)

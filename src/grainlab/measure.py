@@ -11,6 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .validate import check_positive
 from .walls import Walls, box_extent, box_face_areas
 
 
@@ -54,7 +55,8 @@ def contacts_per_body(sim) -> np.ndarray:
 
 def mechanical_coordination(sim) -> float:
     """Mechanical coordination without rattlers (Thornton 2000): Zm = (2 Nc − N1) / (Nb − N0 − N1),
-    N0 and N1 counting the bodies with zero and one contact."""
+    N0 and N1 counting the bodies with zero and one particle–particle contact (wall contacts are not
+    counted, as in Eq. 11)."""
     z = contacts_per_body(sim)
     n0 = int((z == 0).sum())
     n1 = int((z == 1).sum())
@@ -87,6 +89,7 @@ def solid_volume(particles) -> float:
 
 def porosity(particles, volume: float) -> float:
     """n_b = 1 − Σ V_b / V (Eq. 14)."""
+    check_positive("volume", volume)
     return 1.0 - solid_volume(particles) / volume
 
 
@@ -111,8 +114,10 @@ def love_weber_stress(sim, volume: float, include_walls: bool = True) -> np.ndar
     σ = (1/V) [Σ_pairs l ⊗ f_j − Σ_wall contacts (x_c − x_p) ⊗ f_p], with l = x_j − x_i the branch
     vector and f_j the force on the second body (Love–Weber). With ``include_walls`` the body–wall
     contacts, whose branch runs from the centre to the contact point, close the sum so that it equals
-    the boundary stress in equilibrium.
+    the boundary stress in equilibrium. Called after a step, it pairs that step's forces with the
+    positions it produced: the branch vectors are off by |v|·dt, negligible in quasi-static runs.
     """
+    check_positive("volume", volume)
     p, c = sim.particles, sim.contacts
     l = p.pos[c.pj] - p.pos[c.pi]
     s = l.T @ (-c.f)

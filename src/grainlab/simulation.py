@@ -55,7 +55,7 @@ class Simulation:
             raise NotImplementedError("only spheres are supported by this engine version")
         self.particles = particles
         self.walls = make_walls([], [], []) if walls is None else walls
-        self.law = ContactLaw() if law is None else law
+        self._law = ContactLaw() if law is None else law
         self.damping = check_number("damping", damping, 0.0, 1.0, hi_open=True)
         self.gravity = check_vector("gravity", gravity)
         self.safety = check_number("safety", safety, 0.0, 1.0, lo_open=True)
@@ -72,9 +72,40 @@ class Simulation:
         self.rebuilds = 0
         self._dt_mode = "auto"
         self._dt = math.nan
+        self._needs_wall_rebuild = False
         self.rebuild()
+        self._check_initial_overlaps()
         if dt is not None:
             self.dt = dt
+
+    def _check_initial_overlaps(self) -> None:
+        p, c, w = self.particles, self.contacts, self.walls
+        if c.n_pairs:
+            d = np.linalg.norm(p.pos[c.pj] - p.pos[c.pi], axis=1)
+            ratio = (p.radius[c.pi] + p.radius[c.pj] - d) / np.minimum(p.radius[c.pi], p.radius[c.pj])
+            k = int(np.argmax(ratio))
+            if d[k] == 0.0 or ratio[k] > self.max_overlap:
+                raise ValueError(f"bodies {int(p.id[c.pi[k]])} and {int(p.id[c.pj[k]])} start with an overlap of "
+                                 f"{ratio[k]:.3g} of the smaller radius: must be <= max_overlap = {self.max_overlap:g}")
+        if c.wp.shape[0]:
+            dist = np.einsum("ij,ij->i", p.pos[c.wp] - w.point[c.ww], w.normal[c.ww])
+            ratio = (p.radius[c.wp] - dist) / p.radius[c.wp]
+            k = int(np.argmax(ratio))
+            if ratio[k] > self.max_overlap:
+                raise ValueError(f"body {int(p.id[c.wp[k]])} starts with an overlap of {ratio[k]:.3g} of its radius "
+                                 f"with wall {w.names[c.ww[k]]!r}: must be <= max_overlap = {self.max_overlap:g}")
+
+    @property
+    def law(self) -> ContactLaw:
+        """Particle–particle contact law; replacing it re-derives (auto) or re-checks (fixed) the time step."""
+        return self._law
+
+    @law.setter
+    def law(self, value: ContactLaw) -> None:
+        if not isinstance(value, ContactLaw):
+            raise ValueError(f"law = {value!r}: must be a grainlab.ContactLaw")
+        self._law = value
+        self._update_timestep()
 
     @property
     def dt(self) -> float:
@@ -136,6 +167,7 @@ class Simulation:
         self._ref_pos = p.pos.copy()
         self._ref_wall = w.point.copy()
         self._needs_rebuild = False
+        self._needs_wall_rebuild = False
         self.rebuilds += 1
         self._update_timestep()
 
@@ -143,12 +175,15 @@ class Simulation:
         p, w = self.particles, self.walls
         self.contacts.rebuild_walls(p.pos, p.radius, self.skin, w.point, w.normal)
         self._ref_wall = w.point.copy()
+        self._needs_wall_rebuild = False
         self._update_timestep()
 
     def step(self) -> None:
         p, w, c, law = self.particles, self.walls, self.contacts, self.law
         if self._needs_rebuild:
             self.rebuild()
+        elif self._needs_wall_rebuild:
+            self._rebuild_walls()
         bad_pp, worst_pp = interaction.sphere_sphere(p.pos, p.vel, p.omega, p.radius, c.pi, c.pj, c.fs, c.mom,
                                                      c.f, c.c, law.emod, law.kn_ks, law.mu, law.mu_r, self.dt,
                                                      self.max_overlap)
@@ -171,8 +206,8 @@ class Simulation:
             self._needs_rebuild = True
         elif w.n and np.any(w.vel):
             shift = np.abs(np.einsum("ij,ij->i", w.point - self._ref_wall, w.normal)).max()
-            if shift > 0.5 * self.skin:
-                self._rebuild_walls()
+            self._needs_wall_rebuild = shift > 0.5 * self.skin  # done at the start of the next step, so
+            # that the outputs of this one stay readable by the measurements
 
     def run(self, steps: int, callback=None, every: int = 1) -> None:
         """Advance ``steps`` steps; ``callback(sim)`` is called every ``every`` steps."""
