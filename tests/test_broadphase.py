@@ -72,3 +72,20 @@ def test_wall_pairs_equal_brute_force():
     ref_p, ref_w = np.nonzero(dist < radius[:, None] + skin)
     np.testing.assert_array_equal(bp, ref_p)
     np.testing.assert_array_equal(bw, ref_w)
+
+
+def test_pairs_equal_scipy_kdtree_on_a_large_polydisperse_cloud():
+    """An independent implementation (SciPy's k-d tree) as the oracle at a size brute force cannot afford."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(42)
+    n = 20000
+    radius = rng.uniform(1e-3, 1.7e-3, n)
+    side = (n * 4.0 / 3.0 * np.pi * np.mean(radius**3) / 0.55) ** (1 / 3)
+    pos = rng.uniform(0.0, side, (n, 3))
+    skin = 0.1e-3
+    cand = cKDTree(pos).query_pairs(2 * radius.max() + skin, output_type="ndarray")
+    d = np.linalg.norm(pos[cand[:, 0]] - pos[cand[:, 1]], axis=1)
+    ref = cand[d < radius[cand[:, 0]] + radius[cand[:, 1]] + skin]
+    assert ref.shape[0] > 2 * n  # dense enough that most bodies have several pairs
+    _same(neighbour_pairs(pos, radius, skin), (np.minimum(ref[:, 0], ref[:, 1]), np.maximum(ref[:, 0], ref[:, 1])))
