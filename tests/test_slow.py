@@ -11,9 +11,9 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def packing_400kpa():
-    """3 000 spheres compacted to 400 kPa (μ = 0.1), then relaxed under the paper's law (Table 3)."""
+    """15 000 spheres compacted to 400 kPa (μ = 0.1), then relaxed under the paper's law (Table 3)."""
     rng = np.random.default_rng(5)
-    radius = packing.uniform_radii(3000, 1e-3, 1.7, rng)
+    radius = packing.uniform_radii(15000, 1e-3, 1.7, rng)
     parts, lo, hi = packing.lattice_cloud(radius, rng=rng)
     sim = packing.compact(parts, lo, hi, gl.ContactLaw(mu=0.1, mu_r=0.0), 400e3)
     sim.law = gl.ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
@@ -59,8 +59,8 @@ def test_energy_conserved_over_a_long_frictionless_run():
     sim.dt = sim.critical_timestep() / 5.0
     e0 = measure.kinetic_energy(p)
     energies = []
-    for _ in range(100):
-        sim.run(500)
+    for _ in range(200):
+        sim.run(1000)
         energies.append(measure.kinetic_energy(p) + measure.elastic_energy(sim))
     assert sim.rebuilds > 10
-    np.testing.assert_allclose(energies, e0, rtol=5e-3)  # 50 000 steps, walls included
+    np.testing.assert_allclose(energies, e0, rtol=5e-3)  # 200 000 steps, walls included
