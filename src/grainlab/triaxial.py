@@ -1,0 +1,151 @@
+"""Triaxial loading paths on a six-wall box sample (Section 2.4; axis z is axial).
+
+- drained: axial strain rate imposed by the z walls, lateral (x, y) walls servo-controlled at σ3;
+- undrained (constant volume): axial strain rate imposed, lateral walls moved so that the box volume
+  stays constant; the excess pore pressure is Δu = σ3,0 − σ'3.
+
+Compression shortens the sample (axial strain > 0), extension lengthens it (axial strain < 0).
+The strain rate follows from a target inertial number, I = ε̇ · d50 · sqrt(ρ / p0) (default 1e-4).
+Conventions: stresses compression-positive; volumetric strain > 0 in contraction; q = σ_axial − σ_radial
+(negative in extension); sigma1 ≥ sigma2 ≥ sigma3 are the principal wall stresses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import measure
+from .servo import StressServo
+from .simulation import Simulation
+from .validate import check_number
+
+PATHS = ("drained-compression", "drained-extension", "undrained-compression", "undrained-extension")
+COLUMNS = ("axial_strain", "volumetric_strain", "q_kPa", "p_kPa", "sigma1_kPa", "sigma2_kPa", "sigma3_kPa",
+           "void_ratio", "porosity", "coordination", "mechanical_coordination", "fabric_A", "inertial_number",
+           "unbalanced_force", "excess_pore_pressure_kPa")
+LATERAL = ("x-", "x+", "y-", "y+")
+
+
+@dataclass
+class History:
+    """Rows recorded along a test, one per strain increment (columns: :data:`COLUMNS`)."""
+
+    rows: list = field(default_factory=list)
+
+    def column(self, name: str) -> np.ndarray:
+        k = COLUMNS.index(name)
+        return np.array([r[k] for r in self.rows])
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+class Triaxial:
+    """A triaxial test on a prepared sample (a :class:`Simulation` whose walls are a box).
+
+    path           : one of :data:`PATHS`
+    sigma3         : confining stress σ3 held by the lateral walls in drained paths, Pa (> 0)
+    inertial_number: target I; sets the axial strain rate from d50, the grain density and p0
+    density        : grain density ρ, kg/m³
+    record_every   : axial strain between two recorded rows
+    """
+
+    def __init__(self, sim: Simulation, path: str, sigma3: float, inertial_number: float = 1e-4,
+                 density: float = 2650.0, record_every: float = 1e-3, servo_gain: float = 0.5,
+                 servo_integral: float = 0.01):
+        if path not in PATHS:
+            raise ValueError(f"path = {path!r}: must be one of {', '.join(PATHS)}")
+        self.sim = sim
+        self.path = path
+        self.drained = path.startswith("drained")
+        self.sign = 1.0 if path.endswith("compression") else -1.0
+        self.sigma3 = check_number("sigma3", sigma3, 0.0, None, lo_open=True)
+        self.inertial_number = check_number("inertial_number", inertial_number, 0.0, 1.0, lo_open=True)
+        self.density = check_number("density", density, 0.0, None, lo_open=True)
+        self.record_every = check_number("record_every", record_every, 0.0, None, lo_open=True)
+        w = sim.walls
+        self.ext0 = measure.box_extent(w).copy()
+        self.volume0 = float(np.prod(self.ext0))
+        self.sigma3_0 = float(np.mean(measure.wall_stress(w)[[w.index(n) for n in LATERAL]]))
+        self.p0 = float(measure.box_stress(w).mean())
+        if self.p0 <= 0.0:
+            raise ValueError("sample: the walls carry no stress; prepare (consolidate) the sample first")
+        self.d50 = float(np.median(2.0 * sim.particles.radius))
+        self.strain_rate = self.inertial_number / (self.d50 * math.sqrt(self.density / self.p0))
+        self.history = History()
+        self.servo = None
+        if self.drained:
+            self.servo = StressServo(w, {n: self.sigma3 for n in LATERAL},
+                                     vmax=20.0 * self.strain_rate * float(self.ext0[:2].max()), gain=servo_gain,
+                                     integral=servo_integral)
+
+    # -- kinematics --------------------------------------------------------------------------------
+    def axial_strain(self) -> float:
+        """ε_a = (H0 − H) / H0, > 0 when the sample shortens."""
+        return float((self.ext0[2] - measure.box_extent(self.sim.walls)[2]) / self.ext0[2])
+
+    def volumetric_strain(self) -> float:
+        """ε_v = (V0 − V) / V0, > 0 in contraction."""
+        return float((self.volume0 - measure.box_volume(self.sim.walls)) / self.volume0)
+
+    def _drive(self) -> None:
+        w, dt = self.sim.walls, self.sim.dt
+        v = 0.5 * self.sign * self.strain_rate * self.ext0[2]
+        w.vel[w.index("z-")] = [0.0, 0.0, v]
+        w.vel[w.index("z+")] = [0.0, 0.0, -v]
+        if self.drained:
+            self.servo.update(dt)
+            return
+        # constant volume: choose the lateral extent so that Lx·Ly·Lz stays V0 after this step
+        ext = measure.box_extent(w)
+        lz = ext[2] - 2.0 * v * dt
+        scale = math.sqrt(self.volume0 / (lz * ext[0] * ext[1]))
+        for axis, name in enumerate("xy"):
+            u = 0.5 * ext[axis] * (scale - 1.0) / dt  # each of the two walls takes half
+            w.vel[w.index(f"{name}-")] = 0.0
+            w.vel[w.index(f"{name}-"), axis] = -u
+            w.vel[w.index(f"{name}+")] = 0.0
+            w.vel[w.index(f"{name}+"), axis] = u
+
+    # -- recording ---------------------------------------------------------------------------------
+    def record(self) -> tuple:
+        sim, w = self.sim, self.sim.walls
+        s = measure.box_stress(w)
+        axial, radial = s[2], 0.5 * (s[0] + s[1])
+        principal = np.sort(s)[::-1]
+        volume = measure.box_volume(w)
+        n = measure.porosity(sim.particles, volume)
+        p = float(s.mean())
+        row = (self.axial_strain(), self.volumetric_strain(), (axial - radial) / 1e3, p / 1e3,
+               principal[0] / 1e3, principal[1] / 1e3, principal[2] / 1e3, n / (1.0 - n), n,
+               measure.coordination(sim), measure.mechanical_coordination(sim),
+               measure.fabric_anisotropy(measure.fabric_tensor(sim)),
+               measure.inertial_number(self.strain_rate, self.d50, self.density, p),
+               measure.unbalanced_force(sim),
+               math.nan if self.drained else (self.sigma3_0 - radial) / 1e3)
+        self.history.rows.append(row)
+        return row
+
+    def run(self, axial_strain: float, callback=None) -> History:
+        """Load until |ε_a| reaches ``axial_strain`` (> 0 in compression, < 0 in extension)."""
+        target = check_number("axial_strain", axial_strain, None, None)
+        if target == 0.0 or math.copysign(1.0, target) != self.sign:
+            want = "> 0 (compression shortens)" if self.sign > 0 else "< 0 (extension lengthens)"
+            raise ValueError(f"axial_strain = {axial_strain!r}: must be {want} for path {self.path!r}")
+        if not self.history.rows:
+            self.record()
+        next_record = self.record_every
+        while abs(self.axial_strain()) < abs(target):
+            self._drive()
+            self.sim.step()
+            if abs(self.axial_strain()) >= next_record:
+                row = self.record()
+                next_record += self.record_every
+                if callback is not None:
+                    callback(self, row)
+        for k in ("z-", "z+") + LATERAL:
+            self.sim.walls.vel[self.sim.walls.index(k)] = 0.0
+        return self.history
