@@ -1,0 +1,120 @@
+"""Triaxial loading paths on small samples: control accuracy and the qualitative physics of Fig. 8."""
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+import grainlab as gl
+from grainlab import measure, packing
+from grainlab.triaxial import COLUMNS, Triaxial
+
+PAPER = gl.ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
+
+
+def _sample(mu_prep, seed=3, n=500, p0=100e3):
+    rng = np.random.default_rng(seed)
+    radius = packing.uniform_radii(n, 1e-3, 1.7, rng)
+    parts, lo, hi = packing.lattice_cloud(radius, rng=rng)
+    sim = packing.compact(parts, lo, hi, gl.ContactLaw(mu=mu_prep, mu_r=0.0), p0, stress_tol=0.01,
+                          unbalanced_tol=0.01)
+    sim.law = PAPER
+    return sim
+
+
+@pytest.fixture(scope="module")
+def dense():
+    return _sample(0.0)
+
+
+@pytest.fixture(scope="module")
+def loose():
+    return _sample(0.6)
+
+
+def test_drained_sigma3_held_within_1_percent_at_the_default_inertial_number(dense):
+    sim = copy.deepcopy(dense)
+    tx = Triaxial(sim, "drained-compression", 100e3, record_every=2.5e-4)
+    h = tx.run(0.005)
+    eps = h.column("axial_strain")
+    s3 = h.column("sigma3_kPa")
+    after = eps >= 1e-3
+    assert after.sum() >= 10
+    assert np.all(np.abs(s3[after] / 100.0 - 1.0) < 0.01)
+    assert np.all(h.column("inertial_number")[1:] <= 1.05e-4)  # quasi-static by construction
+    assert h.column("q_kPa")[-1] > 50.0  # the sample is being loaded
+
+
+def test_undrained_volume_constant_and_excess_pore_pressure(dense):
+    sim = copy.deepcopy(dense)
+    tx = Triaxial(sim, "undrained-compression", 100e3, inertial_number=1e-3, record_every=1e-3)
+    h = tx.run(0.01)
+    assert np.all(np.abs(h.column("volumetric_strain")) < 1e-4)
+    s = measure.box_stress(sim.walls)
+    du = h.column("excess_pore_pressure_kPa")
+    assert du[-1] == pytest.approx((tx.sigma3_0 - 0.5 * (s[0] + s[1])) / 1e3, rel=1e-9)
+    assert du[-1] < 0.0  # a dense sample wants to dilate: negative excess pore pressure
+
+
+def test_extension_paths_lengthen_the_sample_and_give_negative_q(dense):
+    for path in ("drained-extension", "undrained-extension"):
+        sim = copy.deepcopy(dense)
+        tx = Triaxial(sim, path, 100e3, inertial_number=1e-3, record_every=1e-3)
+        h = tx.run(-0.005)
+        assert h.column("axial_strain")[-1] <= -0.005
+        assert h.column("q_kPa")[-1] < -20.0
+        assert measure.box_extent(sim.walls)[2] > tx.ext0[2]
+
+
+def _drained(sim, strain=0.04, mu_r=None):
+    sim = copy.deepcopy(sim)
+    if mu_r is not None:
+        sim.law = gl.ContactLaw(emod=PAPER.emod, kn_ks=PAPER.kn_ks, mu=PAPER.mu, mu_r=mu_r)
+    tx = Triaxial(sim, "drained-compression", 100e3, inertial_number=1e-3, record_every=2e-3)
+    return tx.run(strain)
+
+
+def test_dense_dilates_and_loose_contracts(dense, loose):
+    n_dense = measure.porosity(dense.particles, measure.box_volume(dense.walls))
+    n_loose = measure.porosity(loose.particles, measure.box_volume(loose.walls))
+    assert n_loose > n_dense + 0.02
+    hd, hl = _drained(dense), _drained(loose)
+    assert hd.column("volumetric_strain")[-1] < -0.005  # net dilation
+    assert hl.column("volumetric_strain").max() > 0.0  # contraction first
+    assert hl.column("volumetric_strain")[-1] > hd.column("volumetric_strain")[-1] + 0.005
+    assert hd.column("q_kPa").max() > hl.column("q_kPa").max()
+
+
+def test_rolling_resistance_raises_peak_strength_and_dilatancy(dense):
+    """Fig. 8: μr = 0.38 against μr = 0 on the same sample."""
+    h0, h1 = _drained(dense, mu_r=0.0), _drained(dense, mu_r=0.38)
+    assert h1.column("q_kPa").max() > 1.1 * h0.column("q_kPa").max()
+    assert h1.column("volumetric_strain")[-1] < h0.column("volumetric_strain")[-1]
+
+
+def test_walls_and_love_weber_agree_along_the_test(dense):
+    sim = copy.deepcopy(dense)
+    tx = Triaxial(sim, "drained-compression", 100e3, inertial_number=1e-4, record_every=1e-3)
+    tx.run(0.002)
+    lw = np.diag(measure.love_weber_stress(sim, measure.box_volume(sim.walls)))
+    np.testing.assert_allclose(lw, measure.box_stress(sim.walls), rtol=0.02)
+
+
+def test_bad_paths_and_targets(dense):
+    sim = copy.deepcopy(dense)
+    with pytest.raises(ValueError, match=r"path = 'triaxial': must be one of drained-compression"):
+        Triaxial(sim, "triaxial", 100e3)
+    with pytest.raises(ValueError, match=r"sigma3 = -1.0: must be"):
+        Triaxial(sim, "drained-compression", -1.0)
+    with pytest.raises(ValueError, match=r"inertial_number = 0: must be"):
+        Triaxial(sim, "drained-compression", 100e3, inertial_number=0)
+    tx = Triaxial(sim, "drained-compression", 100e3)
+    with pytest.raises(ValueError, match=r"axial_strain = -0.1: must be > 0 \(compression shortens\)"):
+        tx.run(-0.1)
+    tx = Triaxial(sim, "undrained-extension", 100e3)
+    with pytest.raises(ValueError, match=r"axial_strain = 0.1: must be < 0 \(extension lengthens\)"):
+        tx.run(0.1)
+    with pytest.raises(ValueError, match=r"axial_strain = nan"):
+        tx.run(math.nan)
+    assert len(COLUMNS) == 15
