@@ -1,0 +1,110 @@
+"""Result files, written atomically (temporary file in the same folder, then rename): a half-written
+file never carries the final name. Curves are CSV, summaries JSON, samples NPZ.
+
+Samples carry a format tag, a format version and a SHA-256 checksum of their arrays; reading checks
+all three and never unpickles (``allow_pickle=False``).
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+SAMPLE_FORMAT = "grainlab-sample"
+SAMPLE_VERSION = 1
+SAMPLE_ARRAYS = ("pos", "radius", "density", "wall_point", "wall_normal")
+
+
+def write_atomic(path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _clean(value):
+    """JSON-safe copy: NumPy scalars to Python, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _clean(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def write_json(path, obj: dict) -> None:
+    write_atomic(path, (json.dumps(_clean(obj), indent=2) + "\n").encode())
+
+
+def write_csv(path, columns, rows) -> None:
+    """CSV with a header row; non-finite values are written empty."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow(["" if (isinstance(x, float) and not math.isfinite(x)) else repr(float(x)) for x in r])
+    write_atomic(path, buf.getvalue().encode())
+
+
+def _checksum(arrays: dict) -> str:
+    h = hashlib.sha256()
+    for name in SAMPLE_ARRAYS:
+        a = np.ascontiguousarray(arrays[name])
+        h.update(name.encode())
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def save_sample(path, arrays: dict, meta: dict) -> None:
+    """Save a sample: ``arrays`` holds :data:`SAMPLE_ARRAYS` (SI units), ``meta`` JSON-able metadata."""
+    arrays = {k: np.asarray(arrays[k], dtype=np.float64) for k in SAMPLE_ARRAYS}
+    header = {"format": SAMPLE_FORMAT, "version": SAMPLE_VERSION, "checksum": _checksum(arrays), "meta": meta}
+    buf = io.BytesIO()
+    np.savez_compressed(buf, header=np.array(json.dumps(_clean(header))), **arrays)
+    write_atomic(path, buf.getvalue())
+
+
+def load_sample(path) -> tuple[dict, dict]:
+    """Read a sample written by :func:`save_sample`; ``ValueError`` naming the file on any problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"sample {str(path)!r}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(str(z["header"]))
+            arrays = {k: z[k] for k in SAMPLE_ARRAYS}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as e:
+        raise ValueError(f"sample {str(path)!r}: not a readable grainlab sample ({type(e).__name__}: {e})") from None
+    if not isinstance(header, dict) or header.get("format") != SAMPLE_FORMAT:
+        raise ValueError(f"sample {str(path)!r}: not a grainlab sample (format tag missing)")
+    if header.get("version") != SAMPLE_VERSION:
+        raise ValueError(f"sample {str(path)!r}: format version {header.get('version')!r}, this grainlab reads "
+                         f"version {SAMPLE_VERSION}")
+    if header.get("checksum") != _checksum(arrays):
+        raise ValueError(f"sample {str(path)!r}: checksum mismatch, the file is corrupted")
+    return arrays, header.get("meta", {})

@@ -1,0 +1,92 @@
+"""Sample preparation (method 1 of Section 2.4) and sample files."""
+
+import numpy as np
+import pytest
+
+import grainlab as gl
+from grainlab import measure, packing, preparation, results
+
+LAW = gl.ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
+
+
+@pytest.fixture(scope="module")
+def prepared():
+    radius = packing.uniform_radii(300, 1e-3, 1.7, np.random.default_rng(0))
+    return preparation.prepare_isotropic(radius, 0.455, 100e3, LAW, seed=2)
+
+
+def test_friction_tuning_hits_the_target_porosity(prepared):
+    sim, prep = prepared
+    n = measure.porosity(sim.particles, measure.box_volume(sim.walls))
+    assert n == pytest.approx(0.455, abs=0.002)
+    assert len(prep.tries) >= 2 and 0.0 <= prep.mu_compaction <= 1.0
+    assert sim.law == LAW  # the test friction is restored
+    np.testing.assert_allclose(measure.box_stress(sim.walls), 100e3, rtol=0.01)
+    assert measure.unbalanced_force(sim) < 0.01
+
+
+@pytest.mark.parametrize("target,match", [(0.30, "too dense"), (0.70, "too loose")])
+def test_unreachable_porosity(target, match):
+    radius = packing.uniform_radii(200, 1e-3, 1.7, np.random.default_rng(0))
+    with pytest.raises(ValueError, match=rf"porosity = {target:g}: {match} for these spheres"):
+        preparation.prepare_isotropic(radius, target, 100e3, LAW, seed=2)
+
+
+def test_scaling_to_the_paper_box_keeps_stress_and_porosity(prepared):
+    import copy
+
+    sim = copy.deepcopy(prepared[0])
+    n0 = measure.porosity(sim.particles, measure.box_volume(sim.walls))
+    s0 = measure.box_stress(sim.walls)
+    factor = preparation.scale_to_box(sim)
+    assert measure.box_volume(sim.walls) == pytest.approx(0.2 * 0.2 * 0.3, rel=1e-12)
+    assert factor > 1
+    sim.step()
+    assert measure.porosity(sim.particles, measure.box_volume(sim.walls)) == pytest.approx(n0, abs=1e-9)
+    np.testing.assert_allclose(measure.box_stress(sim.walls), s0, rtol=1e-3)  # Eq. 3: size-independent
+
+
+def test_sample_file_round_trip_and_corruption(prepared, tmp_path):
+    sim = prepared[0]
+    path = tmp_path / "s.npz"
+    results.save_sample(path, preparation.sample_arrays(sim), {"porosity": 0.44})
+    arrays, meta = results.load_sample(path)
+    assert meta == {"porosity": 0.44}
+    np.testing.assert_array_equal(arrays["pos"], sim.particles.pos)
+    again = preparation.sample_simulation(arrays, LAW)
+    np.testing.assert_array_equal(again.particles.radius, sim.particles.radius)
+    np.testing.assert_allclose(again.particles.mass, sim.particles.mass, rtol=1e-14)
+    np.testing.assert_array_equal(again.walls.point, sim.walls.point)
+    blob = bytearray(path.read_bytes())
+    (tmp_path / "truncated.npz").write_bytes(bytes(blob[: len(blob) // 2]))
+    with pytest.raises(ValueError, match=r"truncated.npz': not a readable grainlab sample"):
+        results.load_sample(tmp_path / "truncated.npz")
+    (tmp_path / "foreign.npz").write_bytes(b"PK\x03\x04 not really")
+    with pytest.raises(ValueError, match="not a readable grainlab sample"):
+        results.load_sample(tmp_path / "foreign.npz")
+    np.savez(tmp_path / "other.npz", header=np.array("{}"), pos=np.zeros(3), radius=np.zeros(1), density=np.zeros(1),
+             wall_point=np.zeros(1), wall_normal=np.zeros(1))
+    with pytest.raises(ValueError, match="format tag missing"):
+        results.load_sample(tmp_path / "other.npz")
+    with pytest.raises(ValueError, match="no such file"):
+        results.load_sample(tmp_path / "missing.npz")
+
+
+def test_sample_checksum_detects_altered_arrays(prepared, tmp_path):
+    sim = prepared[0]
+    path = tmp_path / "s.npz"
+    results.save_sample(path, preparation.sample_arrays(sim), {})
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    data["radius"] = data["radius"] * 1.01
+    np.savez(path, **data)
+    with pytest.raises(ValueError, match="checksum mismatch"):
+        results.load_sample(path)
+
+
+def test_atomic_writers_leave_no_partial_file(tmp_path):
+    results.write_json(tmp_path / "summary.json", {"a": np.float64(1.5), "b": float("nan"), "status": "complete"})
+    assert (tmp_path / "summary.json").read_text().count('"b": null') == 1
+    results.write_csv(tmp_path / "h.csv", ["x", "y"], [(1.0, float("nan")), (2.0, 3.0)])
+    assert (tmp_path / "h.csv").read_text().splitlines() == ["x,y", "1.0,", "2.0,3.0"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["h.csv", "summary.json"]  # no temporary left
