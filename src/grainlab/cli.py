@@ -1,4 +1,4 @@
-"""Command-line interface: ``grainlab --version``, ``grainlab bench``.
+"""Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``.
 
 Bad input exits with status 2 and one line naming the option, the value and what is allowed.
 """
@@ -29,6 +29,42 @@ def _positive_int(name):
     return parse
 
 
+def _schema_value(param):
+    """argparse type for a schema parameter: numbers parsed here, ranges checked by config.resolve."""
+    def parse(text):
+        if param.choices or param.kind is str:
+            return text
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--{param.name.replace('_', '-')} = {text!r}: must be a number") from None
+        if param.kind is int:
+            if not v.is_integer():
+                raise argparse.ArgumentTypeError(f"--{param.name.replace('_', '-')} = {text!r}: must be an integer")
+            return int(v)
+        return v
+    return parse
+
+
+def _experiment_options(p: argparse.ArgumentParser, names) -> None:
+    from .config import PRESETS, SCHEMA
+
+    p.add_argument("--preset", default=None, help=f"parameter set: {', '.join(PRESETS)} (default paper-spheres)")
+    p.add_argument("--config", metavar="FILE.toml", default=None, help="TOML file of parameters (and preset)")
+    for name in names:
+        prm = SCHEMA[name]
+        unit = f" [{prm.unit}]" if prm.unit else ""
+        p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=_schema_value(prm), default=None,
+                       metavar=prm.kind.__name__.upper() if not prm.choices else "{" + ",".join(prm.choices) + "}",
+                       help=f"{prm.help}{unit} (default {prm.default})")
+    p.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
+
+
+PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "size_ratio", "density", "porosity", "p0", "porosity_tol", "seed",
+           "damping")
+TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="grainlab", description="DEM simulation of sand in laboratory tests")
     ap.add_argument("--version", action="version", version=f"grainlab {__version__}")
@@ -41,7 +77,37 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=int, default=1, help="packing seed (default 1)")
     b.add_argument("--export", metavar="DIR", default=None,
                    help="also write each packing and its law for the peer codes (benchmarks/peers/)")
+    pr = sub.add_parser("prepare", help="prepare a sample by isotropic compaction to a target porosity at p0")
+    _experiment_options(pr, PREPARE)
+    pr.add_argument("--out", required=True, metavar="FILE.npz", help="sample file to write")
+    tr = sub.add_parser("triaxial", help="run a drained or undrained triaxial test into a result folder")
+    _experiment_options(tr, TRIAXIAL)
+    tr.add_argument("--sample", metavar="FILE.npz", default=None, help="sample written by grainlab prepare")
+    tr.add_argument("--out", required=True, metavar="DIR", help="result folder (history.csv, summary.json)")
+    tr.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out folder")
     return ap
+
+
+def _experiment(args) -> int:
+    import json
+
+    import numba
+
+    from . import config, experiments
+
+    if args.threads is not None:
+        if args.threads > numba.config.NUMBA_NUM_THREADS:
+            raise ValueError(f"--threads = {args.threads}: must be in [1, {numba.config.NUMBA_NUM_THREADS}]")
+        numba.set_num_threads(args.threads)
+    names = PREPARE if args.command == "prepare" else TRIAXIAL
+    cfg = config.resolve(args.preset, args.config, {k: getattr(args, k) for k in names})
+    if args.command == "prepare":
+        meta = experiments.save_prepared(cfg, args.out)
+        print(json.dumps({"sample": args.out, **meta["state"], "mu_compaction": meta["mu_compaction"]}))
+        return 0
+    summary = experiments.run_triaxial(cfg, args.out, sample=args.sample, overwrite=args.overwrite)
+    print(json.dumps({"out": args.out, "status": summary["status"], "peak_q_kPa": summary["peak"]["q_kPa"]}))
+    return {"complete": 0, "interrupted": 130}.get(summary["status"], 1)
 
 
 def main(argv=None) -> int:
@@ -59,6 +125,8 @@ def main(argv=None) -> int:
             if args.threads is not None and args.threads > numba.config.NUMBA_NUM_THREADS:
                 raise ValueError(f"--threads = {args.threads}: must be in [1, {numba.config.NUMBA_NUM_THREADS}]")
             bench.main(args.n or bench.SIZES, args.steps, args.threads, args.seed, args.export)
+        elif args.command in ("prepare", "triaxial"):
+            return _experiment(args)
     except ValueError as e:
         sys.stderr.write(f"grainlab: error: {e}\n")
         return 2

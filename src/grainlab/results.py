@@ -22,6 +22,8 @@ import numpy as np
 SAMPLE_FORMAT = "grainlab-sample"
 SAMPLE_VERSION = 1
 SAMPLE_ARRAYS = ("pos", "radius", "density", "wall_point", "wall_normal")
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
 
 def write_atomic(path, data: bytes) -> None:
@@ -29,6 +31,7 @@ def write_atomic(path, data: bytes) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; results are ordinary files
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

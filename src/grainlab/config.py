@@ -1,0 +1,127 @@
+"""One schema for every user-facing input of the experiments (CLI options, TOML files, presets).
+
+Each parameter has a type, a unit, a range and a default; :func:`resolve` merges, in this order, the
+schema defaults, a preset (Table 3), a TOML file and explicit overrides, and validates the result.
+Unknown names are rejected with the nearest valid name suggested.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .triaxial import PATHS
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    kind: type
+    unit: str
+    lo: float | None
+    hi: float | None
+    default: object
+    help: str
+    lo_open: bool = False
+    choices: tuple = ()
+
+    def check(self, value, source: str):
+        where = f"{self.name} ({source})"
+        if self.choices:
+            if value not in self.choices:
+                raise ValueError(f"{where} = {value!r}: must be one of {', '.join(self.choices)}")
+            return value
+        if self.kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                if isinstance(value, float) and value.is_integer():
+                    value = int(value)
+                else:
+                    raise ValueError(f"{where} = {value!r}: must be an integer in {self._range()}")
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{where} = {value!r}: must be a number in {self._range()} {self.unit}".rstrip())
+            value = float(value)
+        bad = isinstance(value, float) and not math.isfinite(value)
+        if self.lo is not None:
+            bad |= value <= self.lo if self.lo_open else value < self.lo
+        if self.hi is not None:
+            bad |= value > self.hi
+        if bad:
+            raise ValueError(f"{where} = {value!r}: must be in {self._range()} {self.unit}".rstrip())
+        return value
+
+    def _range(self) -> str:
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"{'(' if self.lo_open or self.lo is None else '['}{lo}, {hi}{']' if self.hi is not None else ')'}"
+
+
+SCHEMA = {p.name: p for p in (
+    Param("emod", float, "Pa", 0.0, None, 450e6, "contact modulus Emod (Eq. 3)", lo_open=True),
+    Param("kn_ks", float, "", 0.0, None, 3.0, "stiffness ratio Kn/Ks", lo_open=True),
+    Param("mu", float, "", 0.0, 10.0, 0.6, "contact friction coefficient (Eq. 5)"),
+    Param("mu_r", float, "", 0.0, 10.0, 0.38, "rolling friction coefficient (Eq. 8)"),
+    Param("n", int, "", 50, 10_000_000, 7530, "number of spheres"),
+    Param("size_ratio", float, "", 1.0, 10.0, 1.7, "largest over smallest diameter"),
+    Param("density", float, "kg/m3", 0.0, None, 2650.0, "grain density", lo_open=True),
+    Param("porosity", float, "", 0.0, 1.0, 0.400, "target porosity n_b after preparation (Eq. 14)", lo_open=True),
+    Param("p0", float, "Pa", 0.0, None, 400e3, "isotropic consolidation pressure", lo_open=True),
+    Param("porosity_tol", float, "", 0.0, 0.05, 0.002, "porosity tolerance of the friction tuning", lo_open=True),
+    Param("seed", int, "", 0, 2**63 - 1, 1, "random seed of the sample"),
+    Param("path", str, "", None, None, "drained-compression", "loading path", choices=PATHS),
+    Param("axial_strain", float, "", -0.9, 0.9, 0.20, "axial strain target (> 0 compression, < 0 extension)"),
+    Param("inertial_number", float, "", 0.0, 1e-2, 1e-4, "target inertial number I", lo_open=True),
+    Param("record_every", float, "", 0.0, 0.1, 1e-3, "axial strain between recorded rows", lo_open=True),
+    Param("damping", float, "", 0.0, 0.99, 0.7, "local damping coefficient"),
+)}
+
+PRESETS = {
+    # Table 3, "Proposed model for Toyoura sand" and Section 3.1 without rolling resistance
+    "paper-spheres": {"emod": 450e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.38, "n": 7530},
+    "paper-spheres-no-rolling": {"emod": 450e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.0, "n": 7530},
+}
+
+
+def _unknown(name: str, source: str) -> ValueError:
+    near = difflib.get_close_matches(name, SCHEMA, n=1)
+    hint = f"; did you mean {near[0]!r}?" if near else f"; known: {', '.join(SCHEMA)}"
+    return ValueError(f"unknown parameter {name!r} ({source}){hint}")
+
+
+def read_toml(path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"config {str(path)!r}: no such file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"config {str(path)!r}: not valid TOML ({e})") from None
+    preset = data.pop("preset", None)
+    if preset is not None and not isinstance(preset, str):
+        raise ValueError(f"config {str(path)!r}: preset = {preset!r}: must be a preset name")
+    return {"preset": preset, **data}
+
+
+def resolve(preset: str | None = None, config: str | None = None, overrides: dict | None = None) -> dict:
+    """Defaults ← preset ← TOML file ← overrides, validated; returns {name: value, "preset": name}."""
+    values = {name: p.default for name, p in SCHEMA.items()}
+    layers = []
+    file_values = read_toml(config) if config else {}
+    preset = preset or file_values.pop("preset", None) or "paper-spheres"
+    file_values.pop("preset", None)
+    if preset not in PRESETS:
+        raise ValueError(f"preset = {preset!r}: must be one of {', '.join(PRESETS)}")
+    layers.append((PRESETS[preset], f"preset {preset}"))
+    if config:
+        layers.append((file_values, f"config {config}"))
+    layers.append(({k: v for k, v in (overrides or {}).items() if v is not None}, "command line"))
+    for layer, source in layers:
+        for name, value in layer.items():
+            if name not in SCHEMA:
+                raise _unknown(name, source)
+            values[name] = SCHEMA[name].check(value, source)
+    values["preset"] = preset
+    return values

@@ -1,0 +1,116 @@
+"""The experiment CLI: prepare, triaxial, result folders, configs and bad input."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from grainlab import config
+from grainlab.triaxial import COLUMNS
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "grainlab", *args], capture_output=True, text=True, cwd=cwd,
+                          env={**os.environ}, timeout=900)
+
+
+SMALL = ["--n", "300", "--porosity", "0.45", "--p0", "100e3", "--seed", "2"]
+FAST = ["--inertial-number", "1e-3"]  # tests only: 10x the quasi-static default, to keep them short
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    path = tmp_path_factory.mktemp("samples") / "s.npz"
+    r = _cli("prepare", *SMALL, "--out", str(path))
+    assert r.returncode == 0, r.stderr
+    state = json.loads(r.stdout)
+    assert state["porosity"] == pytest.approx(0.45, abs=0.002)
+    return path
+
+
+def test_prepare_then_triaxial_writes_a_complete_result_folder(sample, tmp_path):
+    out = tmp_path / "cd"
+    r = _cli("triaxial", *SMALL, *FAST, "--sample", str(sample), "--axial-strain", "0.006", "--record-every", "2e-3",
+             "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["history.csv", "summary.json"]
+    with open(out / "history.csv") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == COLUMNS
+    assert len(rows) == 1 + 4  # initial row and one per 2e-3 of strain
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete"
+    assert summary["inputs"]["n"] == 300 and summary["inputs"]["preset"] == "paper-spheres"
+    assert summary["initial"]["porosity"] == pytest.approx(0.45, abs=0.003)
+    assert summary["peak"]["q_kPa"] > 50
+    assert summary["environment"]["threads"] >= 1
+    # a non-empty folder is not overwritten unless asked
+    r = _cli("triaxial", *SMALL, "--sample", str(sample), "--axial-strain", "0.002", "--out", str(out))
+    assert r.returncode == 2 and "folder is not empty; use --overwrite" in r.stderr
+
+
+def test_undrained_extension_from_a_toml_config(sample, tmp_path):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('preset = "paper-spheres-no-rolling"\npath = "undrained-extension"\naxial_strain = -0.004\n'
+                   'record_every = 0.002\n')
+    out = tmp_path / "ue"
+    r = _cli("triaxial", "--config", str(cfg), *SMALL, *FAST, "--sample", str(sample), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["inputs"]["mu_r"] == 0.0 and summary["inputs"]["path"] == "undrained-extension"
+    with open(out / "history.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert float(rows[-1]["axial_strain"]) <= -0.004
+    assert abs(float(rows[-1]["volumetric_strain"])) < 1e-4
+    assert rows[-1]["excess_pore_pressure_kPa"] != ""
+
+
+@pytest.mark.parametrize("args,text", [
+    (["triaxial", "--preset", "paper-cubes", "--out", "x"], "preset = 'paper-cubes': must be one of paper-spheres"),
+    (["triaxial", "--porosity", "1.5", "--out", "x"], "porosity (command line) = 1.5: must be in (0, 1]"),
+    (["triaxial", "--p0=-400e3", "--out", "x"], "p0 (command line) = -400000.0: must be in (0, inf) Pa"),
+    (["triaxial", "--p0", "abc", "--out", "x"], "--p0 = 'abc': must be a number"),
+    (["triaxial", "--n", "12.5", "--out", "x"], "--n = '12.5': must be an integer"),
+    (["triaxial", "--inertial-number", "nan", "--out", "x"], "inertial_number (command line) = nan"),
+    (["triaxial", "--axial-strain", "-0.1", "--out", "x"], "--axial-strain = -0.1: must be > 0 (compression"),
+    (["triaxial", "--path", "undrained-extension", "--axial-strain", "0.1", "--out", "x"],
+     "--axial-strain = 0.1: must be < 0 (extension"),
+    (["triaxial", "--path", "sideways", "--out", "x"], "path (command line) = 'sideways': must be one of"),
+    (["triaxial", "--sample", "missing.npz", "--out", "x"], "sample 'missing.npz': no such file"),
+    (["triaxial", "--config", "missing.toml", "--out", "x"], "config 'missing.toml': no such file"),
+    (["triaxial", "--out", "x", "--threads", "0"], "--threads = '0': must be an integer >= 1"),
+    (["prepare", "--out", "nowhere/s.npz"], "folder 'nowhere' does not exist"),
+])
+def test_bad_input_exits_2_with_one_line(args, text, tmp_path):
+    r = _cli(*args, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert text in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert not (tmp_path / "x" / "summary.json").exists()
+
+
+def test_bad_config_files(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("porosty = 0.4\n")
+    with pytest.raises(ValueError, match=r"unknown parameter 'porosty' \(config .*\); did you mean 'porosity'\?"):
+        config.resolve(config=str(bad))
+    bad.write_text("porosity = [0.4\n")
+    with pytest.raises(ValueError, match=r"not valid TOML"):
+        config.resolve(config=str(bad))
+    bad.write_text('porosity = "dense"\n')
+    with pytest.raises(ValueError, match=r"porosity \(config .*\) = 'dense': must be a number"):
+        config.resolve(config=str(bad))
+    (tmp_path / "corrupt.npz").write_bytes(b"garbage")
+    r = _cli("triaxial", "--sample", str(tmp_path / "corrupt.npz"), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "not a readable grainlab sample" in r.stderr
+
+
+def test_resolution_order_preset_then_file_then_command_line(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text('preset = "paper-spheres-no-rolling"\nmu = 0.5\np0 = 200e3\n')
+    cfg = config.resolve(config=str(f), overrides={"p0": 300e3})
+    assert (cfg["preset"], cfg["mu_r"], cfg["mu"], cfg["p0"]) == ("paper-spheres-no-rolling", 0.0, 0.5, 300e3)
+    assert config.resolve(preset="paper-spheres", config=str(f))["mu_r"] == 0.38
