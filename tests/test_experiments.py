@@ -114,3 +114,25 @@ def test_resolution_order_preset_then_file_then_command_line(tmp_path):
     cfg = config.resolve(config=str(f), overrides={"p0": 300e3})
     assert (cfg["preset"], cfg["mu_r"], cfg["mu"], cfg["p0"]) == ("paper-spheres-no-rolling", 0.0, 0.5, 300e3)
     assert config.resolve(preset="paper-spheres", config=str(f))["mu_r"] == 0.38
+
+
+def test_ctrl_c_stops_cleanly_with_what_was_recorded(sample, tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "int"
+    proc = subprocess.Popen([sys.executable, "-m", "grainlab", "triaxial", *SMALL, "--sample", str(sample),
+                             "--axial-strain", "0.2", "--record-every", "1e-4", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not (out / "history.csv").exists() or len((out / "history.csv").read_text().splitlines()) < 3:
+        assert time.time() < deadline and proc.poll() is None
+        time.sleep(0.2)
+    assert not (out / "summary.json").exists()  # running: the folder does not look finished
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    with open(out / "history.csv") as f:
+        assert len(list(csv.reader(f))) - 1 == summary["rows"] >= 2
