@@ -36,7 +36,9 @@ def test_prepare_then_triaxial_writes_a_complete_result_folder(sample, tmp_path)
     r = _cli("triaxial", *SMALL, *FAST, "--sample", str(sample), "--axial-strain", "0.006", "--record-every", "2e-3",
              "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["history.csv", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["history.csv", "summary.json", "sample.png", "initial.vtk", "peak.vtk", "final.vtk", "q_axial_strain.png",
+         "volumetric_axial_strain.png", "stress_path.png", "void_ratio_log_p.png", "fabric_axial_strain.png"])
     with open(out / "history.csv") as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == COLUMNS
@@ -136,3 +138,44 @@ def test_ctrl_c_stops_cleanly_with_what_was_recorded(sample, tmp_path):
     assert summary["status"] == "interrupted"
     with open(out / "history.csv") as f:
         assert len(list(csv.reader(f))) - 1 == summary["rows"] >= 2
+
+
+def test_reports_vtk_plots_and_lab_overlay(sample, tmp_path):
+    import meshio
+    import numpy as np
+
+    lab = tmp_path / "lab.csv"
+    lab.write_text("axial_strain,q_kPa,volumetric_strain\n0.0,0.0,0.0\n0.002,150.0,0.0005\n0.004,250.0,0.0\n")
+    out = tmp_path / "rep"
+    r = _cli("triaxial", *SMALL, *FAST, "--sample", str(sample), "--axial-strain", "0.004", "--record-every", "1e-3",
+             "--lab", str(lab), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["lab"]["rms"]) == {"q_kPa", "volumetric_strain"}
+    assert json.loads(r.stdout)["lab_rms"]["q_kPa"] == summary["lab"]["rms"]["q_kPa"] > 0
+    for name in summary["plots"] + ["sample.png"]:
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "excess_pore_pressure.png" not in summary["plots"]  # drained path
+    assert len(summary["plots"]) == 5
+    from grainlab import results
+
+    arrays, _ = results.load_sample(sample)
+    for name in ("initial.vtk", "peak.vtk", "final.vtk"):
+        mesh = meshio.read(out / name)  # an independent reader
+        assert mesh.points.shape == (300, 3)
+        radius = mesh.point_data["radius"].reshape(-1)
+        np.testing.assert_allclose(mesh.point_data["diameter"].reshape(-1), 2 * radius)
+        np.testing.assert_array_equal(np.sort(radius), np.sort(arrays["radius"]))
+    assert 0.3 < summary["initial"]["local_porosity"] < 0.5
+
+
+@pytest.mark.parametrize("content,text", [
+    ("strain,q\n0,1\n", "needs a header with axial_strain"),
+    ("axial_strain,foo\n0,1\n", "no curve column"),
+    ("axial_strain,q_kPa\n0,1\n0.1,abc\n", "row 3, column q_kPa: 'abc' is not a number"),
+])
+def test_bad_lab_files(content, text, tmp_path):
+    lab = tmp_path / "lab.csv"
+    lab.write_text(content)
+    r = _cli("triaxial", "--lab", str(lab), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert r.returncode == 2 and text in r.stderr and "Traceback" not in r.stderr

@@ -83,3 +83,36 @@ def test_love_weber_of_a_single_compressed_pair():
     assert fn > 0
     assert s[0, 0] == pytest.approx(fn * l / 1e-6, rel=1e-12)
     assert np.abs(s).sum() - abs(s[0, 0]) < 1e-12 * abs(s[0, 0])
+
+
+def test_lens_volume_limits_and_monte_carlo():
+    r1, r2 = 1.0, 0.6
+    assert measure.lens_volume(r1, r2, 2.0) == 0.0
+    assert measure.lens_volume(r1, r2, 0.1) == pytest.approx(4 / 3 * math.pi * r2**3)
+    assert measure.lens_volume(r1, r2, r1 + r2 - 1e-12) == pytest.approx(0.0, abs=1e-20)
+    assert measure.lens_volume(r1, r2, r1 - r2) == pytest.approx(4 / 3 * math.pi * r2**3, rel=1e-12)  # continuous
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-r2, r2, (400_000, 3)) + [1.2, 0, 0]
+    inside = (np.linalg.norm(x, axis=1) < r1) & (np.linalg.norm(x - [1.2, 0, 0], axis=1) < r2)
+    mc = inside.mean() * (2 * r2) ** 3
+    assert measure.lens_volume(r1, r2, 1.2) == pytest.approx(mc, rel=0.01)  # MC error ≈ 0.3 %
+
+
+def test_local_porosity_eq15_against_monte_carlo(confined_packing):
+    """An independent estimate: sample points in the measurement sphere, count those inside any ball."""
+    from scipy.spatial import cKDTree
+
+    sim = confined_packing
+    nc = measure.local_porosity(sim)
+    p = sim.particles
+    ext = measure.box_extent(sim.walls)
+    lo = sim.walls.point[sim.walls.box_index()[0], [0, 1, 2]]
+    center, big = lo + 0.5 * ext, 0.45 * ext.min()
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-1, 1, (600_000, 3))
+    pts = center + big * pts[np.linalg.norm(pts, axis=1) < 1]
+    dist, idx = cKDTree(p.pos).query(pts, k=12)  # a containing ball is among the 12 nearest centres
+    hits = np.any(dist < p.radius[idx], axis=1)
+    assert nc == pytest.approx(1.0 - hits.mean(), abs=0.003)  # MC standard error ≈ 0.0008
+    nb = measure.porosity(p, measure.box_volume(sim.walls))
+    assert nc < nb  # the region avoids the looser layers along the walls (Fig. 6)

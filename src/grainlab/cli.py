@@ -9,6 +9,7 @@ import argparse
 import sys
 
 from . import __version__
+from .simulation import SimulationError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -85,6 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--sample", metavar="FILE.npz", default=None, help="sample written by grainlab prepare")
     tr.add_argument("--out", required=True, metavar="DIR", help="result folder (history.csv, summary.json)")
     tr.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out folder")
+    tr.add_argument("--lab", metavar="FILE.csv", default=None,
+                    help="laboratory curves (axial_strain, q_kPa, volumetric_strain, ...) to overlay and compare")
     return ap
 
 
@@ -105,8 +108,11 @@ def _experiment(args) -> int:
         meta = experiments.save_prepared(cfg, args.out)
         print(json.dumps({"sample": args.out, **meta["state"], "mu_compaction": meta["mu_compaction"]}))
         return 0
-    summary = experiments.run_triaxial(cfg, args.out, sample=args.sample, overwrite=args.overwrite)
-    print(json.dumps({"out": args.out, "status": summary["status"], "peak_q_kPa": summary["peak"]["q_kPa"]}))
+    summary = experiments.run_triaxial(cfg, args.out, sample=args.sample, overwrite=args.overwrite, lab=args.lab)
+    line = {"out": args.out, "status": summary["status"], "peak_q_kPa": summary["peak"]["q_kPa"]}
+    if "lab" in summary:
+        line["lab_rms"] = summary["lab"]["rms"]
+    print(json.dumps(line))
     return {"complete": 0, "interrupted": 130}.get(summary["status"], 1)
 
 
@@ -130,6 +136,9 @@ def main(argv=None) -> int:
     except ValueError as e:
         sys.stderr.write(f"grainlab: error: {e}\n")
         return 2
+    except (SimulationError, RuntimeError) as e:  # a run that diverged or did not converge: diagnosis, no traceback
+        sys.stderr.write(f"grainlab: failed: {e}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write("grainlab: interrupted\n")
         return 130

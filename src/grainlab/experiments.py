@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
-from . import __version__, measure, packing, preparation, results
+from . import __version__, measure, packing, preparation, report, results
 from .law import ContactLaw
 from .simulation import SimulationError
 from .triaxial import COLUMNS, Triaxial
@@ -74,11 +74,17 @@ def _check_out(out: Path, overwrite: bool) -> None:
         raise ValueError(f"--out {str(out)!r}: not writable ({e.strerror})") from None
     for name in ("summary.json", "history.csv"):
         (out / name).unlink(missing_ok=True)
+    for old in list(out.glob("*.png")) + list(out.glob("*.vtk")):
+        old.unlink()
 
 
-def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress: bool | None = None) -> dict:
-    """Prepare (or read ``sample``), consolidate at p0, load along ``cfg['path']``; write the result folder."""
+def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress: bool | None = None,
+                 lab=None) -> dict:
+    """Prepare (or read ``sample``), consolidate at p0, load along ``cfg['path']``; write the result folder:
+    history.csv, plots (PNG, with the ``lab`` CSV curves overlaid), sample.png, VTK files of the bodies
+    at the start, the peak and the end, and summary.json last."""
     out = Path(out)
+    lab_curves = report.read_lab(lab) if lab is not None else None
     target = cfg["axial_strain"]
     compression = cfg["path"].endswith("compression")
     if target == 0.0 or (target > 0) != compression:
@@ -99,7 +105,10 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
                                   "steps": prep.steps}
     sim.damping = cfg["damping"]
     preparation.equilibrate(sim, cfg["p0"])
-    summary["initial"] = {**state_of(sim), "n_bodies": sim.particles.n, "dt": sim.dt}
+    summary["initial"] = {**state_of(sim), "n_bodies": sim.particles.n, "dt": sim.dt,
+                          "local_porosity": measure.local_porosity(sim)}
+    report.write_vtk(out / "initial.vtk", sim)
+    report.render_sample(out / "sample.png", sim)
     tx = Triaxial(sim, cfg["path"], cfg["p0"], inertial_number=cfg["inertial_number"], density=cfg["density"],
                   record_every=cfg["record_every"])
     summary["strain_rate_per_s"] = tx.strain_rate
@@ -107,8 +116,13 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
     bar = tqdm(total=abs(target), desc=cfg["path"], unit="strain", disable=None if progress is None else not progress,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| εa {postfix} [{elapsed}<{remaining}]")
 
+    peak = [0.0]
+
     def on_row(tx, row):
         results.write_csv(out / "history.csv", COLUMNS, tx.history.rows)
+        if abs(row[2]) > peak[0]:
+            peak[0] = abs(row[2])
+            report.write_vtk(out / "peak.vtk", sim)
         bar.update(abs(row[0]) - bar.n)
         bar.set_postfix_str(f"{row[0]:.4f}, q {row[2]:.1f} kPa")
 
@@ -123,6 +137,11 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
     finally:
         bar.close()
         results.write_csv(out / "history.csv", COLUMNS, tx.history.rows)
+        report.write_vtk(out / "final.vtk", sim)
+        summary["plots"] = report.plot_history(out, tx.history.rows, tx.drained, lab_curves)
+        if lab_curves is not None:
+            summary["lab"] = {"file": str(lab), "rms": report.lab_rms(tx.history.rows, lab_curves)}
+        summary["final_local_porosity"] = measure.local_porosity(sim)
         summary.update(_outcome(tx, sim, steps0, time.perf_counter() - t0))
         results.write_json(out / "summary.json", summary)  # last: its presence means the folder is final
     return summary

@@ -93,6 +93,45 @@ def porosity(particles, volume: float) -> float:
     return 1.0 - solid_volume(particles) / volume
 
 
+def lens_volume(r1, r2, d):
+    """Exact intersection volume of two spheres of radii r1, r2 at centre distance d (arrays broadcast)."""
+    r1, r2, d = np.broadcast_arrays(np.asarray(r1, float), np.asarray(r2, float), np.asarray(d, float))
+    out = np.zeros(d.shape)
+    small = np.minimum(r1, r2)
+    inside = d <= np.abs(r1 - r2)
+    out[inside] = 4.0 / 3.0 * np.pi * small[inside] ** 3
+    part = ~inside & (d < r1 + r2)
+    a, b, x = r1[part], r2[part], d[part]
+    out[part] = np.pi * (a + b - x) ** 2 * (x * x + 2 * x * b - 3 * b * b + 2 * x * a + 6 * b * a - 3 * a * a) / (12 * x)
+    return out
+
+
+def local_porosity(sim, center=None, diameter: float | None = None) -> float:
+    """n_c in a measurement sphere (Eq. 15): 1 − (Σ V_b + Σ V_i − Σ V_c) / V_reg.
+
+    Defaults (Section 2.5): the sphere sits at the box centre with a diameter of 90 % of the shortest
+    box side. V_b and V_i are exact (balls inside, lens volumes of balls cut by the region); V_c, the
+    overlaps between touching balls (lens volumes, exact), count when their contact point lies inside.
+    """
+    p, c, w = sim.particles, sim.contacts, sim.walls
+    lo, hi = w.box_index()
+    pmin = w.point[lo, [0, 1, 2]]
+    pmax = w.point[hi, [0, 1, 2]]
+    center = 0.5 * (pmin + pmax) if center is None else np.asarray(center, float)
+    diameter = 0.9 * float((pmax - pmin).min()) if diameter is None else check_positive("diameter", diameter)
+    big = 0.5 * diameter
+    d = np.linalg.norm(p.pos - center, axis=1)
+    solid = float(lens_volume(p.radius, big, d).sum())
+    on = active_pairs(sim)
+    i, j = c.pi[on], c.pj[on]
+    dij = np.linalg.norm(p.pos[j] - p.pos[i], axis=1)
+    ri, rj = p.radius[i], p.radius[j]
+    contact = p.pos[i] + ((ri - 0.5 * (ri + rj - dij)) / dij)[:, None] * (p.pos[j] - p.pos[i])
+    inside = np.linalg.norm(contact - center, axis=1) < big
+    solid -= float(lens_volume(ri[inside], rj[inside], dij[inside]).sum())
+    return 1.0 - solid / (4.0 / 3.0 * np.pi * big**3)
+
+
 def box_volume(walls: Walls) -> float:
     return float(np.prod(box_extent(walls)))
 

@@ -71,9 +71,10 @@ def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: f
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining} {postfix}")
     for _ in range(0, max_steps, check_every):
         if growing:
-            growing = float(box_stress(walls).mean()) < p0
-            if growing:
-                _scale_radii(particles, 1.0 + growth_per_check)
+            stress = float(box_stress(walls).mean())
+            growing = stress < p0
+            if growing:  # slow down near p0: a jammed packing turns growth straight into overlap
+                _scale_radii(particles, 1.0 + growth_per_check * max(0.02, 1.0 - stress / p0))
                 sim.rebuild()
         for _ in range(check_every):
             if not growing:

@@ -1,8 +1,9 @@
 """Sample preparation, method 1 of Section 2.4: isotropic compaction with the compaction friction
 tuned so that the porosity at p0 hits a target.
 
-Porosity at p0 grows with the friction during compaction. Bisection over repeated compactions of the
-same seeded cloud brackets the friction that gives the target within ``tol``. The test friction is
+Porosity at p0 grows with the friction during compaction. Repeated compactions of the same seeded
+cloud bracket the friction that gives the target and narrow the bracket (regula falsi pulled towards
+bisection, robust to the scatter of n(μ)) until the porosity is within ``tol``. The test friction is
 then restored and the sample re-equilibrated at p0 by the six servo walls.
 """
 
@@ -77,30 +78,44 @@ def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: Conta
         prep.steps += sim.step_count
         return sim, n
 
-    lo_mu, hi_mu = 0.0, mu_max
-    sim, n_lo = attempt(lo_mu)
-    best = (abs(n_lo - porosity), lo_mu, sim)
-    if n_lo > porosity + tol:
-        raise ValueError(f"porosity = {porosity:g}: too dense for these spheres at p0 = {p0:g} Pa; frictionless "
-                         f"compaction gives {n_lo:.4f}, allowed range [{n_lo - tol:.4f}, ...]")
-    if abs(n_lo - porosity) > tol:
-        sim, n_hi = attempt(hi_mu)
-        if n_hi < porosity - tol:
+    # bracket the target, starting from a typical compaction friction; μ = 0 and μ = mu_max are only
+    # compacted when needed (the frictionless compaction is the slowest to settle)
+    known = {}
+
+    def n_at(mu):
+        if mu not in known:
+            known[mu] = attempt(mu)
+        return known[mu][1]
+
+    def done():
+        return min(abs(v[1] - porosity) for v in known.values()) <= tol
+
+    start = min(0.1, mu_max)
+    if n_at(start) > porosity:
+        lo_mu, hi_mu = 0.0, start
+        if n_at(0.0) > porosity + tol:
+            raise ValueError(f"porosity = {porosity:g}: too dense for these spheres at p0 = {p0:g} Pa; frictionless "
+                             f"compaction gives {known[0.0][1]:.4f}, allowed range [{known[0.0][1] - tol:.4f}, ...]")
+    else:
+        lo_mu, hi_mu = start, mu_max
+        if not done() and n_at(mu_max) < porosity - tol:
             raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; compaction "
-                             f"friction {mu_max:g} gives {n_hi:.4f}, allowed range [{n_lo:.4f}, {n_hi:.4f}]")
-        best = min(best, (abs(n_hi - porosity), hi_mu, sim), key=lambda b: b[0])
-        while best[0] > tol and len(prep.tries) < max_tries:
-            mid = 0.5 * (lo_mu + hi_mu)
-            sim, n = attempt(mid)
-            if n < porosity:
-                lo_mu = mid
-            else:
-                hi_mu = mid
-            best = min(best, (abs(n - porosity), mid, sim), key=lambda b: b[0])
-        if best[0] > tol:
-            raise RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} compactions: "
-                               f"tries (μ, n) = {[(round(a, 4), round(b, 4)) for a, b, _ in prep.tries]}")
-    _, prep.mu_compaction, sim = best
+                             f"friction {mu_max:g} gives {known[mu_max][1]:.4f}, allowed range "
+                             f"[..., {known[mu_max][1] + tol:.4f}]")
+    while not done() and len(prep.tries) < max_tries:
+        n_lo, n_hi = n_at(lo_mu), n_at(hi_mu)
+        # regula falsi, pulled halfway to the midpoint so that noise in n(μ) cannot stall it
+        frac = (porosity - n_lo) / (n_hi - n_lo) if n_hi != n_lo else 0.5
+        mid = lo_mu + (hi_mu - lo_mu) * 0.5 * (min(max(frac, 0.0), 1.0) + 0.5)
+        if n_at(mid) < porosity:
+            lo_mu = mid
+        else:
+            hi_mu = mid
+    if not done():
+        raise RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} compactions: "
+                           f"tries (μ, n) = {[(round(a, 4), round(b, 4)) for a, b, _ in prep.tries]}")
+    prep.mu_compaction = min(known, key=lambda m: abs(known[m][1] - porosity))
+    sim = known[prep.mu_compaction][0]
     sim.law = law
     prep.steps += equilibrate(sim, p0, stress_tol, unbalanced_tol)
     return sim, prep

@@ -1,0 +1,170 @@
+"""Reports of a run: PNG plots of the history, a rendered image of the sample, VTK files for ParaView,
+and the comparison with laboratory curves.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .results import write_atomic
+from .triaxial import COLUMNS
+
+
+def write_vtk(path, sim) -> None:
+    """Legacy binary VTK unstructured grid of the bodies: points, one vertex cell each, and point data
+    radius, diameter, id and velocity (SI). Open in ParaView and glyph spheres scaled by ``diameter``."""
+    p = sim.particles
+    n = p.n
+    buf = io.BytesIO()
+    buf.write(b"# vtk DataFile Version 3.0\ngrainlab bodies\nBINARY\nDATASET UNSTRUCTURED_GRID\n")
+    buf.write(f"POINTS {n} double\n".encode())
+    buf.write(p.pos.astype(">f8").tobytes())
+    buf.write(f"\nCELLS {n} {2 * n}\n".encode())
+    buf.write(np.column_stack([np.ones(n), np.arange(n)]).astype(">i4").tobytes())
+    buf.write(f"\nCELL_TYPES {n}\n".encode())
+    buf.write(np.ones(n, dtype=">i4").tobytes())  # VTK_VERTEX
+    buf.write(f"\nPOINT_DATA {n}\n".encode())
+    for name, values in (("radius", p.radius), ("diameter", 2.0 * p.radius)):
+        buf.write(f"SCALARS {name} double 1\nLOOKUP_TABLE default\n".encode())
+        buf.write(values.astype(">f8").tobytes())
+        buf.write(b"\n")
+    buf.write(b"SCALARS id int 1\nLOOKUP_TABLE default\n")
+    buf.write(p.id.astype(">i4").tobytes())
+    buf.write(b"\nVECTORS velocity double\n")
+    buf.write(p.vel.astype(">f8").tobytes())
+    buf.write(b"\n")
+    write_atomic(path, buf.getvalue())
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    write_atomic(path, buf.getvalue())
+
+
+def render_sample(path, sim, view_axis: int = 1) -> None:
+    """Image of the sample seen along ``view_axis`` (default y), spheres coloured by diameter (as Fig. 5);
+    painter's order, nearest last."""
+    plt = _figure()
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+
+    p = sim.particles
+    axes = [a for a in range(3) if a != view_axis]
+    order = np.argsort(-p.pos[:, view_axis])
+    d_mm = 2e3 * p.radius[order]
+    circles = [Circle((p.pos[k, axes[0]], p.pos[k, axes[1]]), p.radius[k]) for k in order]
+    fig, ax = plt.subplots(figsize=(5, 6.5))
+    pc = PatchCollection(circles, cmap="viridis", edgecolor="k", linewidth=0.2)
+    pc.set_array(d_mm)
+    ax.add_collection(pc)
+    ax.set_xlim(p.pos[:, axes[0]].min() - p.radius.max(), p.pos[:, axes[0]].max() + p.radius.max())
+    ax.set_ylim(p.pos[:, axes[1]].min() - p.radius.max(), p.pos[:, axes[1]].max() + p.radius.max())
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{'xyz'[axes[0]]} (m)")
+    ax.set_ylabel(f"{'xyz'[axes[1]]} (m)")
+    fig.colorbar(pc, ax=ax, label="diameter (mm)")
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def read_lab(path) -> dict:
+    """Laboratory curves from CSV: a header with ``axial_strain`` and at least one of ``q_kPa``,
+    ``volumetric_strain``, ``p_kPa``, ``excess_pore_pressure_kPa`` (grainlab's column names and units)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"--lab {str(path)!r}: no such file")
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise ValueError(f"--lab {str(path)!r}: not a readable CSV file ({e})") from None
+    if not rows or "axial_strain" not in rows[0]:
+        raise ValueError(f"--lab {str(path)!r}: needs a header with axial_strain and curves such as q_kPa")
+    known = [c for c in ("q_kPa", "volumetric_strain", "p_kPa", "excess_pore_pressure_kPa") if c in rows[0]]
+    if not known:
+        raise ValueError(f"--lab {str(path)!r}: no curve column (q_kPa, volumetric_strain, p_kPa, "
+                         "excess_pore_pressure_kPa)")
+    out = {}
+    for col in ["axial_strain"] + known:
+        vals = []
+        for k, r in enumerate(rows, start=2):
+            try:
+                v = float(r[col])
+            except (TypeError, ValueError):
+                raise ValueError(f"--lab {str(path)!r}: row {k}, column {col}: {r[col]!r} is not a number") from None
+            if not math.isfinite(v):
+                raise ValueError(f"--lab {str(path)!r}: row {k}, column {col}: {r[col]!r} is not finite")
+            vals.append(v)
+        out[col] = np.array(vals)
+    return out
+
+
+def lab_rms(history_rows, lab: dict) -> dict:
+    """RMS difference between the simulated and the lab curves at the lab's strains (inside the simulated range)."""
+    sim = np.array(history_rows)
+    eps = sim[:, COLUMNS.index("axial_strain")]
+    order = np.argsort(eps)
+    out = {}
+    for col in ("q_kPa", "volumetric_strain", "p_kPa", "excess_pore_pressure_kPa"):
+        if col not in lab:
+            continue
+        keep = (lab["axial_strain"] >= eps.min()) & (lab["axial_strain"] <= eps.max())
+        if not keep.any():
+            continue
+        model = np.interp(lab["axial_strain"][keep], eps[order], sim[order, COLUMNS.index(col)])
+        out[col] = float(np.sqrt(np.mean((model - lab[col][keep]) ** 2)))
+    return out
+
+
+PLOTS = {  # file: (x column, y column, x label, y label)
+    "q_axial_strain.png": ("axial_strain", "q_kPa", "axial strain εa (-)", "deviator q (kPa)"),
+    "volumetric_axial_strain.png": ("axial_strain", "volumetric_strain", "axial strain εa (-)",
+                                    "volumetric strain εv (-, contraction > 0)"),
+    "stress_path.png": ("p_kPa", "q_kPa", "mean stress p (kPa)", "deviator q (kPa)"),
+    "void_ratio_log_p.png": ("p_kPa", "void_ratio", "mean stress p (kPa, log)", "void ratio e (-)"),
+    "fabric_axial_strain.png": ("axial_strain", ("coordination", "fabric_A"), "axial strain εa (-)", "Z, A (-)"),
+    "excess_pore_pressure.png": ("axial_strain", "excess_pore_pressure_kPa", "axial strain εa (-)", "Δu (kPa)"),
+}
+
+
+def plot_history(out_dir, history_rows, drained: bool, lab: dict | None = None) -> list[str]:
+    """Write the PNG plots of a run into ``out_dir``; the lab curves, when given, are overlaid."""
+    plt = _figure()
+    data = np.array(history_rows, dtype=float)
+    col = {name: data[:, k] for k, name in enumerate(COLUMNS)}
+    written = []
+    for name, (x, y, xl, yl) in PLOTS.items():
+        if name == "excess_pore_pressure.png" and drained:
+            continue
+        fig, ax = plt.subplots(figsize=(5, 4))
+        for yy in (y if isinstance(y, tuple) else (y,)):
+            ax.plot(col[x], col[yy], "-", label=f"grainlab {yy}")
+            if lab is not None and x in lab and yy in lab:
+                ax.plot(lab[x], lab[yy], "x", label=f"lab {yy}")
+        if name == "void_ratio_log_p.png":
+            ax.set_xscale("log")
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        _save(fig, Path(out_dir) / name)
+        plt.close(fig)
+        written.append(name)
+    return written
