@@ -38,9 +38,13 @@ def test_scaling_to_the_paper_box_keeps_stress_and_porosity(prepared):
     sim = copy.deepcopy(prepared[0])
     n0 = measure.porosity(sim.particles, measure.box_volume(sim.walls))
     s0 = measure.box_stress(sim.walls)
+    lw0 = np.diag(measure.love_weber_stress(sim, measure.box_volume(sim.walls)))
     factor = preparation.scale_to_box(sim)
     assert measure.box_volume(sim.walls) == pytest.approx(0.2 * 0.2 * 0.3, rel=1e-12)
     assert factor > 1
+    # consistent at once, before any step: wall and Love-Weber stresses unchanged
+    np.testing.assert_allclose(measure.box_stress(sim.walls), s0, rtol=1e-12)
+    np.testing.assert_allclose(np.diag(measure.love_weber_stress(sim, measure.box_volume(sim.walls))), lw0, rtol=1e-12)
     sim.step()
     assert measure.porosity(sim.particles, measure.box_volume(sim.walls)) == pytest.approx(n0, abs=1e-9)
     np.testing.assert_allclose(measure.box_stress(sim.walls), s0, rtol=1e-3)  # Eq. 3: size-independent

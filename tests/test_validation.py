@@ -83,7 +83,7 @@ def test_body_behind_a_wall():
 
 def test_excessive_overlap_stops_with_a_diagnosis():
     p = gl.spheres([[0, 0, 0], [2.2e-3, 0, 0]], [1e-3, 1e-3], vel=[[50.0, 0, 0], [-50.0, 0, 0]])
-    sim = gl.Simulation(p, law=gl.ContactLaw(), damping=0.0)
+    sim = gl.Simulation(p, law=gl.ContactLaw(), damping=0.0, max_overlap=0.1)
     with pytest.raises(gl.SimulationError, match=r"step \d+: bodies 0 and 1: overlap .* exceeds max_overlap = 0.1") as e:
         sim.run(1000)
     assert e.value.bodies == (0, 1)
@@ -93,7 +93,7 @@ def test_excessive_overlap_stops_with_a_diagnosis():
 
 def test_wall_overlap_stops_with_a_diagnosis():
     p = gl.spheres([[0, 0, 1.05e-3]], [1e-3], vel=[[0, 0, -80.0]])
-    sim = gl.Simulation(p, gl.walls([[0, 0, 0]], [[0, 0, 1]], ["floor"]))
+    sim = gl.Simulation(p, gl.walls([[0, 0, 0]], [[0, 0, 1]], ["floor"]), max_overlap=0.1)
     with pytest.raises(gl.SimulationError, match=r"body 0 and wall 'floor': overlap"):
         sim.run(1000)
 
@@ -115,12 +115,13 @@ def test_run_arguments():
 
 
 def test_starting_overlaps_are_refused():
-    with pytest.raises(ValueError, match=r"bodies 0 and 1 start with an overlap of 0.5 of the smaller radius"):
-        gl.Simulation(gl.spheres([[0, 0, 0], [1.5e-3, 0, 0]], [1e-3, 1e-3]))
+    with pytest.raises(ValueError, match=r"bodies 0 and 1 start with an overlap of 0.6 of the smaller radius: "
+                                         r"must be <= max_overlap = 0.5"):
+        gl.Simulation(gl.spheres([[0, 0, 0], [1.4e-3, 0, 0]], [1e-3, 1e-3]))
     with pytest.raises(ValueError, match=r"bodies 0 and 1 start with an overlap of 2"):
         gl.Simulation(gl.spheres([[0, 0, 0], [0, 0, 0]], [1e-3, 1e-3]))
-    with pytest.raises(ValueError, match=r"body 0 starts with an overlap of 0.5 of its radius with wall 'floor'"):
-        gl.Simulation(gl.spheres([[0, 0, 0.5e-3]], [1e-3]), gl.walls([[0, 0, 0]], [[0, 0, 1]], ["floor"]))
+    with pytest.raises(ValueError, match=r"body 0 starts with an overlap of 0.6 of its radius with wall 'floor'"):
+        gl.Simulation(gl.spheres([[0, 0, 0.4e-3]], [1e-3]), gl.walls([[0, 0, 0]], [[0, 0, 1]], ["floor"]))
 
 
 def test_replacing_the_law_rederives_or_rechecks_the_time_step():

@@ -70,7 +70,7 @@ class ContactStore:
         pi, pj = neighbour_pairs(pos, radius, skin)
         fs, mom = _carry(self.pi, self.pj, self.fs, self.mom, pi, pj, n)
         self.pi, self.pj, self.fs, self.mom = pi, pj, fs, mom
-        self.f, self.c = _zeros3(pi.shape[0]), _zeros3(pi.shape[0])
+        self.f, self.c = _zeros3(pi.shape[0]), _zeros3(pi.shape[0])  # outputs: refilled by the next step
         self.adj_start, self.adj = _adjacency(pi, pj, n)
         self.rebuild_walls(pos, radius, skin, wall_point, wall_normal)
 

@@ -147,16 +147,17 @@ def scale_to_box(sim: Simulation, target=PAPER_BOX) -> float:
     the paper calls the size scaling mechanically transparent. Returns the factor."""
     p, w, c = sim.particles, sim.walls, sim.contacts
     s = float((np.prod(target) / measure.box_volume(w)) ** (1.0 / 3.0))
-    p.pos *= s
+    for lengths in (p.pos, p.radius, c.c, c.wc, w.point, sim._ref_pos):
+        lengths *= s
     p.vel *= s
-    p.radius *= s
     p.mass *= s**3
     p.inertia *= s**5
-    w.point *= s
-    for forces in (c.fs, c.wfs):  # Kn ∝ r and δ ∝ r: forces ∝ s², moments ∝ s³
+    for forces in (c.fs, c.wfs, c.f, c.wf, p.force, w.force):  # Kn ∝ r and δ ∝ r: forces ∝ s²
         forces *= s**2
-    for moments in (c.mom, c.wmom):
+    for moments in (c.mom, c.wmom, p.torque):
         moments *= s**3
+    w.stiffness *= s
+    c.wkn *= s
     sim.skin *= s
-    sim.rebuild()
+    sim._update_timestep()  # the neighbour lists stay exact: every length, the skin included, scaled by s
     return s

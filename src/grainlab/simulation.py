@@ -46,11 +46,12 @@ class Simulation:
     skin        : Verlet skin, m; None → 10 % of the mean radius
     safety      : factor on the critical time step for dt=None, in (0, 1]
     max_overlap : a contact whose overlap exceeds this fraction of the smaller radius stops the run
+                  (default 0.5: quasi-static chains at MPa stresses with Emod = 450 MPa reach 0.1)
     """
 
     def __init__(self, particles: Particles, walls: Walls | None = None, law: ContactLaw | None = None,
                  dt: float | None = None, damping: float = 0.7, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
-                 safety: float = 0.8, max_overlap: float = 0.1):
+                 safety: float = 0.8, max_overlap: float = 0.5):
         if np.any(particles.kind != SPHERE):
             raise NotImplementedError("only spheres are supported by this engine version")
         self.particles = particles
