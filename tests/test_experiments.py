@@ -179,3 +179,19 @@ def test_bad_lab_files(content, text, tmp_path):
     lab.write_text(content)
     r = _cli("triaxial", "--lab", str(lab), "--out", str(tmp_path / "o"), cwd=tmp_path)
     assert r.returncode == 2 and text in r.stderr and "Traceback" not in r.stderr
+
+
+def test_prepare_from_a_user_grading(tmp_path):
+    grading = tmp_path / "g.csv"
+    grading.write_text("diameter_mm,percent_passing\n0.12,0\n0.16,30\n0.20,100\n")
+    out = tmp_path / "s.npz"
+    r = _cli("prepare", "--n", "200", "--porosity", "0.47", "--p0", "100e3", "--psd", str(grading), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    from grainlab import results
+
+    arrays, meta = results.load_sample(out)
+    d = 2 * arrays["radius"]
+    assert d.max() / d.min() <= 0.20 / 0.12 + 1e-9  # the curve's size range, rescaled to the box
+    assert meta["config"]["psd"] == str(grading)
+    r = _cli("prepare", "--psd", str(tmp_path / "none.csv"), "--out", str(out))
+    assert r.returncode == 2 and "psd '" in r.stderr and "no such file" in r.stderr

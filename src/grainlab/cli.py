@@ -56,13 +56,14 @@ def _experiment_options(p: argparse.ArgumentParser, names) -> None:
         prm = SCHEMA[name]
         unit = f" [{prm.unit}]" if prm.unit else ""
         p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=_schema_value(prm), default=None,
-                       metavar=prm.kind.__name__.upper() if not prm.choices else "{" + ",".join(prm.choices) + "}",
+                       metavar=("FILE" if prm.kind is str else prm.kind.__name__.upper()) if not prm.choices
+                       else "{" + ",".join(prm.choices) + "}",
                        help=f"{prm.help}{unit} (default {prm.default})")
     p.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
 
 
-PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "size_ratio", "density", "porosity", "p0", "porosity_tol", "seed",
-           "damping")
+PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "size_ratio", "psd", "density", "porosity", "p0", "porosity_tol",
+           "seed", "damping")
 TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every")
 
 

@@ -34,6 +34,10 @@ class Param:
             if value not in self.choices:
                 raise ValueError(f"{where} = {value!r}: must be one of {', '.join(self.choices)}")
             return value
+        if self.kind is str:
+            if not isinstance(value, str) or not value:
+                raise ValueError(f"{where} = {value!r}: must be {self.help}")
+            return value
         if self.kind is int:
             if isinstance(value, bool) or not isinstance(value, int):
                 if isinstance(value, float) and value.is_integer():
@@ -65,7 +69,8 @@ SCHEMA = {p.name: p for p in (
     Param("mu", float, "", 0.0, 10.0, 0.6, "contact friction coefficient (Eq. 5)"),
     Param("mu_r", float, "", 0.0, 10.0, 0.38, "rolling friction coefficient (Eq. 8)"),
     Param("n", int, "", 50, 10_000_000, 7530, "number of spheres"),
-    Param("size_ratio", float, "", 1.0, 10.0, 1.7, "largest over smallest diameter"),
+    Param("size_ratio", float, "", 1.0, 10.0, 1.7, "largest over smallest diameter (uniform sizes, no psd)"),
+    Param("psd", str, "", None, None, None, "a grading CSV file (diameter_mm,percent_passing)"),
     Param("density", float, "kg/m3", 0.0, None, 2650.0, "grain density", lo_open=True),
     Param("porosity", float, "", 0.0, 1.0, 0.400, "target porosity n_b after preparation (Eq. 14)", lo_open=True),
     Param("p0", float, "Pa", 0.0, None, 400e3, "isotropic consolidation pressure", lo_open=True),

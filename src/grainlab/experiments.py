@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
-from . import __version__, measure, packing, preparation, report, results
+from . import __version__, measure, packing, preparation, psd, report, results
 from .law import ContactLaw
 from .simulation import SimulationError
 from .triaxial import COLUMNS, Triaxial
@@ -27,8 +27,13 @@ def law_of(cfg: dict) -> ContactLaw:
 
 
 def radii_of(cfg: dict) -> np.ndarray:
-    """Sphere radii: uniform in diameter between d and size_ratio·d (rescaled later to the paper's box)."""
-    return packing.uniform_radii(cfg["n"], 1e-3, cfg["size_ratio"], np.random.default_rng(cfg["seed"]))
+    """Sphere radii (rescaled later to the paper's box): sampled from the ``psd`` grading file, or
+    uniform in diameter between d and size_ratio·d."""
+    rng = np.random.default_rng(cfg["seed"])
+    if cfg.get("psd"):
+        d, passing = psd.read_grading(cfg["psd"])
+        return 0.5 * psd.sample_diameters(d, passing, cfg["n"], rng)
+    return packing.uniform_radii(cfg["n"], 1e-3, cfg["size_ratio"], rng)
 
 
 def prepare(cfg: dict):
