@@ -9,23 +9,18 @@ the box after preparation.
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
+from .results import read_csv_rows
+
 
 def read_grading(path) -> tuple[np.ndarray, np.ndarray]:
     """(diameter m, fraction passing 0..1) sorted by diameter; ``ValueError`` naming file, row and problem."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"psd {str(path)!r}: no such file")
-    try:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise ValueError(f"psd {str(path)!r}: not a readable CSV file ({e})") from None
+    rows = read_csv_rows(path, "psd")
     if not rows or not {"diameter_mm", "percent_passing"} <= set(rows[0]):
         raise ValueError(f"psd {str(path)!r}: needs the header diameter_mm,percent_passing")
     d, passing = [], []

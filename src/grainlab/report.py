@@ -4,14 +4,13 @@ and the comparison with laboratory curves.
 
 from __future__ import annotations
 
-import csv
 import io
 import math
 from pathlib import Path
 
 import numpy as np
 
-from .results import write_atomic
+from .results import read_csv_rows, write_atomic
 from .triaxial import COLUMNS
 
 
@@ -87,13 +86,7 @@ def read_lab(path) -> dict:
     """Laboratory curves from CSV: a header with ``axial_strain`` and at least one of ``q_kPa``,
     ``volumetric_strain``, ``p_kPa``, ``excess_pore_pressure_kPa`` (grainlab's column names and units)."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"--lab {str(path)!r}: no such file")
-    try:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise ValueError(f"--lab {str(path)!r}: not a readable CSV file ({e})") from None
+    rows = read_csv_rows(path, "--lab")
     if not rows or "axial_strain" not in rows[0]:
         raise ValueError(f"--lab {str(path)!r}: needs a header with axial_strain and curves such as q_kPa")
     known = [c for c in ("q_kPa", "volumetric_strain", "p_kPa", "excess_pore_pressure_kPa") if c in rows[0]]

@@ -73,6 +73,18 @@ def write_csv(path, columns, rows) -> None:
     write_atomic(path, buf.getvalue().encode())
 
 
+def read_csv_rows(path, label: str) -> list[dict]:
+    """Rows of a user CSV file as dicts; ``ValueError`` starting with ``label 'path':`` when unreadable."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{label} {str(path)!r}: no such file")
+    try:
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise ValueError(f"{label} {str(path)!r}: not a readable CSV file ({e})") from None
+
+
 def _checksum(arrays: dict) -> str:
     h = hashlib.sha256()
     for name in SAMPLE_ARRAYS:
