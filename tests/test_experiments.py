@@ -195,3 +195,18 @@ def test_prepare_from_a_user_grading(tmp_path):
     assert meta["config"]["psd"] == str(grading)
     r = _cli("prepare", "--psd", str(tmp_path / "none.csv"), "--out", str(out))
     assert r.returncode == 2 and "psd '" in r.stderr and "no such file" in r.stderr
+
+
+def test_prepare_by_deposition_from_the_cli(tmp_path):
+    out = tmp_path / "dep.npz"
+    r = _cli("prepare", "--method", "deposition", "--n", "200", "--porosity", "0.48", "--p0", "100e3",
+             "--porosity-tol", "0.004", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    from grainlab import results
+
+    _, meta = results.load_sample(out)
+    assert meta["config"]["method"] == "deposition"
+    assert meta["state"]["porosity"] == pytest.approx(0.48, abs=0.004)
+    assert meta["state"]["p_kPa"] == pytest.approx(100.0, rel=0.01)  # consistent after scaling to the box
+    r = _cli("prepare", "--method", "pluviation", "--out", str(out))
+    assert r.returncode == 2 and "method (command line) = 'pluviation': must be one of isotropic, deposition" in r.stderr

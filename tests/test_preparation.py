@@ -94,3 +94,12 @@ def test_atomic_writers_leave_no_partial_file(tmp_path):
     results.write_csv(tmp_path / "h.csv", ["x", "y"], [(1.0, float("nan")), (2.0, 3.0)])
     assert (tmp_path / "h.csv").read_text().splitlines() == ["x,y", "1.0,", "2.0,3.0"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["h.csv", "summary.json"]  # no temporary left
+
+
+def test_gravity_deposition_hits_the_target_porosity():
+    radius = packing.uniform_radii(300, 1e-3, 1.7, np.random.default_rng(4))
+    sim, prep = preparation.prepare_deposition(radius, 0.47, 100e3, LAW, seed=1)
+    assert measure.porosity(sim.particles, measure.box_volume(sim.walls)) == pytest.approx(0.47, abs=0.002)
+    np.testing.assert_allclose(measure.box_stress(sim.walls), 100e3, rtol=0.01)
+    assert sim.law == LAW and np.all(sim.gravity == 0.0)
+    assert len(prep.tries) >= 1

@@ -64,3 +64,14 @@ def test_energy_conserved_over_a_long_frictionless_run():
         energies.append(measure.kinetic_energy(p) + measure.elastic_energy(sim))
     assert sim.rebuilds > 10
     np.testing.assert_allclose(energies, e0, rtol=5e-3)  # 200 000 steps, walls included
+
+
+def test_gravity_deposition_gives_an_isotropic_sphere_fabric():
+    """The paper (Section 2.4, Fig. 14): spheres start isotropic whatever the preparation method."""
+    from grainlab import preparation
+
+    radius = packing.uniform_radii(3000, 1e-3, 1.7, np.random.default_rng(8))
+    sim = preparation._deposit(radius, 2, gl.ContactLaw(), 0.3, 400e3, 0.01, 0.01)
+    f = measure.fabric_tensor(sim)
+    for axis in range(3):
+        assert abs(measure.fabric_anisotropy(f, axis)) < 0.05

@@ -62,8 +62,8 @@ def _experiment_options(p: argparse.ArgumentParser, names) -> None:
     p.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
 
 
-PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "size_ratio", "psd", "density", "porosity", "p0", "porosity_tol",
-           "seed", "damping")
+PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "size_ratio", "psd", "density", "method", "porosity", "p0",
+           "porosity_tol", "seed", "damping")
 TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every")
 
 

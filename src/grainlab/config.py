@@ -72,6 +72,8 @@ SCHEMA = {p.name: p for p in (
     Param("size_ratio", float, "", 1.0, 10.0, 1.7, "largest over smallest diameter (uniform sizes, no psd)"),
     Param("psd", str, "", None, None, None, "a grading CSV file (diameter_mm,percent_passing)"),
     Param("density", float, "kg/m3", 0.0, None, 2650.0, "grain density", lo_open=True),
+    Param("method", str, "", None, None, "isotropic", "preparation method (Section 2.4)",
+          choices=("isotropic", "deposition")),
     Param("porosity", float, "", 0.0, 1.0, 0.400, "target porosity n_b after preparation (Eq. 14)", lo_open=True),
     Param("p0", float, "Pa", 0.0, None, 400e3, "isotropic consolidation pressure", lo_open=True),
     Param("porosity_tol", float, "", 0.0, 0.05, 0.002, "porosity tolerance of the friction tuning", lo_open=True),

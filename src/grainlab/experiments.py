@@ -37,9 +37,11 @@ def radii_of(cfg: dict) -> np.ndarray:
 
 
 def prepare(cfg: dict):
-    """Method 1 of Section 2.4 at the configured porosity and p0, scaled to the paper's 200 × 200 × 300 mm box."""
-    sim, prep = preparation.prepare_isotropic(radii_of(cfg), cfg["porosity"], cfg["p0"], law_of(cfg),
-                                              seed=cfg["seed"], tol=cfg["porosity_tol"])
+    """Method 1 (isotropic) or 2 (deposition) of Section 2.4 at the configured porosity and p0, scaled to
+    the paper's 200 × 200 × 300 mm box."""
+    method = preparation.prepare_isotropic if cfg["method"] == "isotropic" else preparation.prepare_deposition
+    sim, prep = method(radii_of(cfg), cfg["porosity"], cfg["p0"], law_of(cfg), seed=cfg["seed"],
+                       tol=cfg["porosity_tol"])
     preparation.scale_to_box(sim)
     return sim, prep
 

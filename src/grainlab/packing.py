@@ -7,6 +7,7 @@ deposition) build on these pieces.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from tqdm import tqdm
 
 from .law import ContactLaw
@@ -46,6 +47,76 @@ def lattice_cloud(radius: np.ndarray, aspect=(2.0, 2.0, 3.0), rng: np.random.Gen
     rad = rng.permutation(radius)
     order = spatial_order(pos, spacing)
     return spheres(pos[order], rad[order], density=density), lo, hi
+
+
+@njit(cache=True)
+def _rsa(radius, lo, hi, seed, max_tries):
+    """Random sequential addition in the box [lo, hi]: bodies in the given order at uniform random
+    positions, each retried until it overlaps nothing. Returns the positions and how many were placed."""
+    np.random.seed(seed)
+    n = radius.shape[0]
+    cell = 2.0 * radius.max()
+    dims = np.empty(3, np.int64)
+    for a in range(3):
+        dims[a] = max(1, int((hi[a] - lo[a]) / cell))
+    cap = 32
+    count = np.zeros(dims[0] * dims[1] * dims[2], np.int64)
+    items = np.empty((dims[0] * dims[1] * dims[2], cap), np.int64)
+    pos = np.zeros((n, 3))
+    x = np.empty(3)
+    k = np.empty(3, np.int64)
+    for i in range(n):
+        r = radius[i]
+        placed = False
+        for _ in range(max_tries):
+            for a in range(3):
+                x[a] = lo[a] + r + np.random.random() * (hi[a] - lo[a] - 2.0 * r)
+                k[a] = min(int((x[a] - lo[a]) / cell), dims[a] - 1)
+            free = True
+            for ix in range(max(k[0] - 1, 0), min(k[0] + 2, dims[0])):
+                for iy in range(max(k[1] - 1, 0), min(k[1] + 2, dims[1])):
+                    for iz in range(max(k[2] - 1, 0), min(k[2] + 2, dims[2])):
+                        c = (ix * dims[1] + iy) * dims[2] + iz
+                        for s in range(count[c]):
+                            j = items[c, s]
+                            d2 = (x[0] - pos[j, 0]) ** 2 + (x[1] - pos[j, 1]) ** 2 + (x[2] - pos[j, 2]) ** 2
+                            if d2 < (r + radius[j]) ** 2:
+                                free = False
+                                break
+                        if not free:
+                            break
+                    if not free:
+                        break
+                if not free:
+                    break
+            c = (k[0] * dims[1] + k[1]) * dims[2] + k[2]
+            if free and count[c] < cap:
+                pos[i] = x
+                items[c, count[c]] = i
+                count[c] += 1
+                placed = True
+                break
+        if not placed:
+            return pos, i
+    return pos, n
+
+
+def random_cloud(radius: np.ndarray, aspect=(2.0, 2.0, 6.0), solid_fraction: float = 0.25, seed: int = 0,
+                 density: float = 2650.0) -> tuple[Particles, np.ndarray, np.ndarray]:
+    """Spheres without contact at random positions (random sequential addition, largest first) in a box
+    of the given aspect ratio and solid fraction. Returns the particles (Z-order) and the box corners."""
+    check_number("solid_fraction", solid_fraction, 0.0, 0.35, lo_open=True)
+    a = np.asarray(aspect, dtype=float)
+    volume = float((4.0 / 3.0 * np.pi * radius**3).sum()) / solid_fraction
+    hi = a * (volume / np.prod(a)) ** (1.0 / 3.0)
+    lo = np.zeros(3)
+    order = np.argsort(-radius, kind="stable")
+    pos, placed = _rsa(radius[order], lo, hi, seed, 100_000)
+    if placed < radius.shape[0]:
+        raise RuntimeError(f"random cloud: only {placed} of {radius.shape[0]} bodies placed at solid fraction "
+                           f"{solid_fraction:g}; lower it")
+    z = spatial_order(pos, 2.0 * float(radius.max()))
+    return spheres(pos[z], radius[order][z], density=density), lo, hi
 
 
 def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: float = 0.0,

@@ -1,5 +1,6 @@
-"""Sample preparation, method 1 of Section 2.4: isotropic compaction with the compaction friction
-tuned so that the porosity at p0 hits a target.
+"""Sample preparation (Section 2.4), with the preparation friction tuned so that the porosity at p0
+hits a target. Method 1: isotropic compaction of a contact-free cloud. Method 2: deposition of a random cloud under
+enhanced gravity, top wall brought onto the grains, isotropic compression to p0.
 
 Porosity at p0 grows with the friction during compaction. Repeated compactions of the same seeded
 cloud bracket the friction that gives the target and narrow the bracket (regula falsi pulled towards
@@ -36,6 +37,7 @@ class Preparation:
 
 
 def _compact(radius, seed, law, mu, p0, stress_tol, unbalanced_tol):
+    """Method 1 for one friction: growth and six-wall servo to p0."""
     rng = np.random.default_rng(seed)
     parts, lo, hi = packing.lattice_cloud(radius, aspect=(2.0, 2.0, 3.0), rng=rng)
     sim = packing.compact(parts, lo, hi, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=0.0), p0,
@@ -62,45 +64,40 @@ def equilibrate(sim: Simulation, p0: float, stress_tol: float = 0.01, unbalanced
                        f"{measure.box_stress(w).round(0).tolist()} Pa, unbalanced force {measure.unbalanced_force(sim):.3g}")
 
 
-def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
-                      tol: float = 0.002, mu_max: float = 1.0, max_tries: int = 12, stress_tol: float = 0.01,
-                      unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
-    """Isotropic compaction to ``p0`` (Pa) with the compaction friction tuned so that the porosity is
-    ``porosity`` ± ``tol``; the returned sample has ``law`` restored and is in equilibrium at p0."""
+def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, max_tries: int,
+          stress_tol: float, unbalanced_tol: float, what: str) -> tuple[Simulation, Preparation]:
+    """Tune the preparation friction μ of ``make(mu) -> sim`` until the porosity at p0 is within ``tol``."""
     porosity = check_number("porosity", porosity, 0.0, 1.0, lo_open=True, hi_open=True)
     p0 = check_number("p0", p0, 0.0, None, lo_open=True)
     tol = check_number("tol", tol, 0.0, None, lo_open=True)
     prep = Preparation(porosity)
-
-    def attempt(mu):
-        sim, n = _compact(radius, seed, law, mu, p0, stress_tol, unbalanced_tol)
-        prep.tries.append((mu, n, sim.step_count))
-        prep.steps += sim.step_count
-        return sim, n
-
-    # bracket the target, starting from a typical compaction friction; μ = 0 and μ = mu_max are only
-    # compacted when needed (the frictionless compaction is the slowest to settle)
     known = {}
 
     def n_at(mu):
         if mu not in known:
-            known[mu] = attempt(mu)
+            sim = make(mu)
+            n = measure.porosity(sim.particles, measure.box_volume(sim.walls))
+            prep.tries.append((mu, n, sim.step_count))
+            prep.steps += sim.step_count
+            known[mu] = (sim, n)
         return known[mu][1]
 
     def done():
         return min(abs(v[1] - porosity) for v in known.values()) <= tol
 
+    # bracket the target, starting from a typical friction; μ = 0 and μ = mu_max are only tried when
+    # needed (the frictionless packing is the slowest to settle)
     start = min(0.1, mu_max)
     if n_at(start) > porosity:
         lo_mu, hi_mu = 0.0, start
         if n_at(0.0) > porosity + tol:
             raise ValueError(f"porosity = {porosity:g}: too dense for these spheres at p0 = {p0:g} Pa; frictionless "
-                             f"compaction gives {known[0.0][1]:.4f}, allowed range [{known[0.0][1] - tol:.4f}, ...]")
+                             f"{what} gives {known[0.0][1]:.4f}, allowed range [{known[0.0][1] - tol:.4f}, ...]")
     else:
         lo_mu, hi_mu = start, mu_max
         if not done() and n_at(mu_max) < porosity - tol:
-            raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; compaction "
-                             f"friction {mu_max:g} gives {known[mu_max][1]:.4f}, allowed range "
+            raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; {what} "
+                             f"with friction {mu_max:g} gives {known[mu_max][1]:.4f}, allowed range "
                              f"[..., {known[mu_max][1] + tol:.4f}]")
     while not done() and len(prep.tries) < max_tries:
         n_lo, n_hi = n_at(lo_mu), n_at(hi_mu)
@@ -112,13 +109,60 @@ def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: Conta
         else:
             hi_mu = mid
     if not done():
-        raise RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} compactions: "
-                           f"tries (μ, n) = {[(round(a, 4), round(b, 4)) for a, b, _ in prep.tries]}")
+        raise RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} tries: "
+                           f"(μ, n) = {[(round(a, 4), round(b, 4)) for a, b, _ in prep.tries]}")
     prep.mu_compaction = min(known, key=lambda m: abs(known[m][1] - porosity))
     sim = known[prep.mu_compaction][0]
     sim.law = law
     prep.steps += equilibrate(sim, p0, stress_tol, unbalanced_tol)
     return sim, prep
+
+
+def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
+                      tol: float = 0.002, mu_max: float = 1.0, max_tries: int = 12, stress_tol: float = 0.01,
+                      unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
+    """Method 1: isotropic compaction of a cloud to ``p0`` (Pa) with the compaction friction tuned so that
+    the porosity is ``porosity`` ± ``tol``; the sample returned has ``law`` restored, in equilibrium at p0."""
+    def make(mu):
+        return _compact(radius, seed, law, mu, p0, stress_tol, unbalanced_tol)[0]
+
+    return _tune(make, porosity, p0, law, tol, mu_max, max_tries, stress_tol, unbalanced_tol, "compaction")
+
+
+def _deposit(radius, seed, law, mu, p0, stress_tol, unbalanced_tol, weight_ratio=0.1, max_steps=500_000):
+    """Method 2 for one friction: settle a random cloud under enhanced gravity, bring the top wall down
+    onto it, switch gravity off and compress isotropically to p0 with the six walls."""
+    parts, lo, hi = packing.random_cloud(radius, aspect=(2.0, 2.0, 6.0), seed=seed)
+    walls = box(lo, hi, mu=0.0, mu_r=0.0)
+    density = float(parts.mass[0] / parts.volume()[0])
+    height = 0.3 * (hi[2] - lo[2])  # about the settled column
+    g = weight_ratio * p0 / (density * height)  # enhanced gravity: the column weighs `weight_ratio` × p0
+    sim = Simulation(parts, walls, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=0.0),
+                     gravity=(0.0, 0.0, -g))
+    settle_speed = 1e-2 * np.sqrt(g * 2.0 * float(radius.mean()))
+    while sim.step_count < max_steps:
+        sim.run(500)
+        if np.sqrt((parts.vel**2).sum(axis=1)).mean() < settle_speed:
+            break
+    else:
+        raise RuntimeError(f"deposition did not settle in {max_steps} steps")
+    top = walls.index("z+")
+    walls.point[top, 2] = float((parts.pos[:, 2] + parts.radius).max())  # top wall onto the grains
+    sim.gravity = np.zeros(3)
+    sim.rebuild()
+    equilibrate(sim, p0, stress_tol, unbalanced_tol)
+    return sim
+
+
+def prepare_deposition(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
+                       tol: float = 0.002, mu_max: float = 1.0, max_tries: int = 12, stress_tol: float = 0.01,
+                       unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
+    """Method 2: deposition under enhanced gravity, top wall, isotropic compression to p0, with the
+    deposition friction tuned to the target porosity; ``law`` restored, in equilibrium at p0."""
+    def make(mu):
+        return _deposit(radius, seed, law, mu, p0, stress_tol, unbalanced_tol)
+
+    return _tune(make, porosity, p0, law, tol, mu_max, max_tries, stress_tol, unbalanced_tol, "deposition")
 
 
 def sample_arrays(sim: Simulation) -> dict:
