@@ -77,6 +77,8 @@ SCHEMA = {p.name: p for p in (
     Param("porosity", float, "", 0.0, 1.0, 0.400, "target porosity n_b after preparation (Eq. 14)", lo_open=True),
     Param("p0", float, "Pa", 0.0, None, 400e3, "isotropic consolidation pressure", lo_open=True),
     Param("porosity_tol", float, "", 0.0, 0.05, 0.002, "porosity tolerance of the friction tuning", lo_open=True),
+    Param("stress_tol", float, "", 0.0, 0.2, 0.01, "equilibrium: largest relative wall-stress error", lo_open=True),
+    Param("unbalanced_tol", float, "", 0.0, 1.0, 0.01, "equilibrium: largest unbalanced-force ratio", lo_open=True),
     Param("seed", int, "", 0, 2**63 - 1, 1, "random seed of the sample"),
     Param("path", str, "", None, None, "drained-compression", "loading path", choices=PATHS),
     Param("axial_strain", float, "", -0.9, 0.9, 0.20, "axial strain target (> 0 compression, < 0 extension)"),

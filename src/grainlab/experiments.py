@@ -41,7 +41,7 @@ def prepare(cfg: dict):
     the paper's 200 × 200 × 300 mm box."""
     method = preparation.prepare_isotropic if cfg["method"] == "isotropic" else preparation.prepare_deposition
     sim, prep = method(radii_of(cfg), cfg["porosity"], cfg["p0"], law_of(cfg), seed=cfg["seed"],
-                       tol=cfg["porosity_tol"])
+                       tol=cfg["porosity_tol"], stress_tol=cfg["stress_tol"], unbalanced_tol=cfg["unbalanced_tol"])
     preparation.scale_to_box(sim)
     return sim, prep
 
@@ -111,7 +111,7 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
         summary["preparation"] = {"mu_compaction": prep.mu_compaction, "compactions": len(prep.tries),
                                   "steps": prep.steps}
     sim.damping = cfg["damping"]
-    preparation.equilibrate(sim, cfg["p0"])
+    preparation.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])
     summary["initial"] = {**state_of(sim), "n_bodies": sim.particles.n, "dt": sim.dt,
                           "local_porosity": measure.local_porosity(sim)}
     report.write_vtk(out / "initial.vtk", sim)
