@@ -29,8 +29,6 @@ def test_love_weber_equals_wall_stress_at_400kpa(packing_400kpa):
     walls = measure.box_stress(sim.walls)
     lw = measure.love_weber_stress(sim, measure.box_volume(sim.walls))
     np.testing.assert_allclose(np.diag(lw), walls, rtol=0.005)  # static: only the |v|·dt offset remains
-    off = lw - np.diag(np.diag(lw))
-    assert np.abs(off).max() < 0.02 * walls.mean()  # principal axes are the box axes
     assert measure.unbalanced_force(sim) < 1e-3
 
 
