@@ -117,7 +117,7 @@ def sphere_wall(pos, vel, omega, radius, wp, ww, fs, mom, f, c, kn_out, wall_poi
 
 
 @njit(cache=True)
-def wall_totals(ww, f, kn, nwall, force_out, stiff_out):
+def wall_totals(ww, f, kn, force_out, stiff_out):
     """Force of the bodies on each wall [w, 3] and the sum of contact normal stiffnesses [w] (serial: fixed order)."""
     force_out[:] = 0.0
     stiff_out[:] = 0.0

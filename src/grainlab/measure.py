@@ -167,10 +167,6 @@ def love_weber_stress(sim, volume: float, include_walls: bool = True) -> np.ndar
     return s / volume
 
 
-def mean_stress(sigma: np.ndarray) -> float:
-    return float(np.trace(sigma) / 3.0)
-
-
 def unbalanced_force(sim) -> float:
     """Mean resultant force on the bodies over the mean contact force (0 in static equilibrium)."""
     p, c = sim.particles, sim.contacts

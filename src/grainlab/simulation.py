@@ -191,7 +191,7 @@ class Simulation:
         bad_pw, worst_pw = interaction.sphere_wall(p.pos, p.vel, p.omega, p.radius, c.wp, c.ww, c.wfs, c.wmom,
                                                    c.wf, c.wc, c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r,
                                                    law.emod, law.kn_ks, self.dt, self.max_overlap)
-        interaction.wall_totals(c.ww, c.wf, c.wkn, w.n, w.force, w.stiffness)
+        interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
         if bad_pp or bad_pw:
             self._fail_overlap(max(worst_pp, worst_pw))
         moved, nonfinite = advance(p.pos, p.vel, p.omega, p.quat, p.force, p.torque, p.mass, p.inertia,

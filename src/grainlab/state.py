@@ -64,10 +64,6 @@ class Particles:
             raise NotImplementedError("volumes of non-spherical bodies come with the polyhedron shapes")
         return 4.0 / 3.0 * np.pi * self.radius**3
 
-    def take(self, order: np.ndarray) -> "Particles":
-        """A copy with the bodies in the given order."""
-        return Particles(**{f: getattr(self, f)[order].copy() for f in self.__dataclass_fields__})
-
 
 def spheres(pos, radius, density: float = 2650.0, vel=None, omega=None, material=None) -> Particles:
     """Build a sphere assembly.
