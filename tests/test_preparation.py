@@ -103,3 +103,12 @@ def test_gravity_deposition_hits_the_target_porosity():
     np.testing.assert_allclose(measure.box_stress(sim.walls), 100e3, rtol=0.01)
     assert sim.law == LAW and np.all(sim.gravity == 0.0)
     assert len(prep.tries) >= 1
+
+
+def test_loose_targets_use_rolling_friction_during_compaction():
+    """Beyond what friction alone gives (n = 0.473 here at μ = 1), μr is raised as well (Section 2.4)."""
+    radius = packing.uniform_radii(300, 1e-3, 1.7, np.random.default_rng(0))
+    sim, prep = preparation.prepare_isotropic(radius, 0.50, 100e3, LAW, seed=2)
+    assert measure.porosity(sim.particles, measure.box_volume(sim.walls)) == pytest.approx(0.50, abs=0.002)
+    assert prep.mu_compaction == 1.0 and 0.0 < prep.mu_r_compaction <= 0.5
+    assert sim.law == LAW

@@ -69,7 +69,7 @@ def test_gravity_deposition_gives_an_isotropic_sphere_fabric():
     from grainlab import preparation
 
     radius = packing.uniform_radii(3000, 1e-3, 1.7, np.random.default_rng(8))
-    sim = preparation._deposit(radius, 2, gl.ContactLaw(), 0.3, 400e3, 0.01, 0.01)
+    sim = preparation._deposit(radius, 2, gl.ContactLaw(), 0.3, 0.0, 400e3, 0.01, 0.01)
     f = measure.fabric_tensor(sim)
     for axis in range(3):
         assert abs(measure.fabric_anisotropy(f, axis)) < 0.05

@@ -62,7 +62,7 @@ def save_prepared(cfg: dict, path) -> dict:
     t0 = time.perf_counter()
     sim, prep = prepare(cfg)
     meta = {"grainlab": __version__, "config": cfg, "state": state_of(sim), "mu_compaction": prep.mu_compaction,
-            "compactions": [list(t) for t in prep.tries], "steps": prep.steps, "wall_clock_s": time.perf_counter() - t0}
+            "mu_r_compaction": prep.mu_r_compaction, "compactions": [list(t) for t in prep.tries], "steps": prep.steps, "wall_clock_s": time.perf_counter() - t0}
     results.save_sample(path, preparation.sample_arrays(sim), meta)
     return meta
 
@@ -108,7 +108,8 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
         summary["sample"] = {"file": str(sample), "meta": meta}
     else:
         sim, prep = prepare(cfg)
-        summary["preparation"] = {"mu_compaction": prep.mu_compaction, "compactions": len(prep.tries),
+        summary["preparation"] = {"mu_compaction": prep.mu_compaction, "mu_r_compaction": prep.mu_r_compaction,
+                                  "compactions": len(prep.tries),
                                   "steps": prep.steps}
     sim.damping = cfg["damping"]
     preparation.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])

@@ -33,14 +33,15 @@ class Preparation:
     target: float
     tries: list = field(default_factory=list)  # (compaction μ, porosity, steps)
     mu_compaction: float = float("nan")
+    mu_r_compaction: float = 0.0
     steps: int = 0
 
 
-def _compact(radius, seed, law, mu, p0, stress_tol, unbalanced_tol):
-    """Method 1 for one friction: growth and six-wall servo to p0."""
+def _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol):
+    """Method 1 for one pair of frictions: growth and six-wall servo to p0."""
     rng = np.random.default_rng(seed)
     parts, lo, hi = packing.lattice_cloud(radius, aspect=(2.0, 2.0, 3.0), rng=rng)
-    sim = packing.compact(parts, lo, hi, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=0.0), p0,
+    sim = packing.compact(parts, lo, hi, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r), p0,
                           stress_tol=stress_tol, unbalanced_tol=unbalanced_tol)
     return sim, measure.porosity(sim.particles, measure.box_volume(sim.walls))
 
@@ -64,41 +65,51 @@ def equilibrate(sim: Simulation, p0: float, stress_tol: float = 0.01, unbalanced
                        f"{measure.box_stress(w).round(0).tolist()} Pa, unbalanced force {measure.unbalanced_force(sim):.3g}")
 
 
-def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, max_tries: int,
-          stress_tol: float, unbalanced_tol: float, what: str) -> tuple[Simulation, Preparation]:
-    """Tune the preparation friction μ of ``make(mu) -> sim`` until the porosity at p0 is within ``tol``."""
+def _frictions(t: float, mu_max: float, mu_r_max: float) -> tuple[float, float]:
+    """The preparation frictions for the tuning knob t in [0, 2]: μ rises first, then μr."""
+    return mu_max * min(t, 1.0), mu_r_max * max(t - 1.0, 0.0)
+
+
+def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
+          max_tries: int, stress_tol: float, unbalanced_tol: float, what: str) -> tuple[Simulation, Preparation]:
+    """Tune the preparation frictions of ``make(mu, mu_r) -> sim`` until the porosity at p0 is within
+    ``tol``: one knob t in [0, 2] raises the friction μ up to ``mu_max``, then the rolling friction μr
+    up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t."""
     porosity = check_number("porosity", porosity, 0.0, 1.0, lo_open=True, hi_open=True)
     p0 = check_number("p0", p0, 0.0, None, lo_open=True)
     tol = check_number("tol", tol, 0.0, None, lo_open=True)
     prep = Preparation(porosity)
     known = {}
 
-    def n_at(mu):
-        if mu not in known:
-            sim = make(mu)
+    top = 2.0 if mu_r_max > 0.0 else 1.0
+
+    def n_at(t):
+        if t not in known:
+            mu, mu_r = _frictions(t, mu_max, mu_r_max)
+            sim = make(mu, mu_r)
             n = measure.porosity(sim.particles, measure.box_volume(sim.walls))
-            prep.tries.append((mu, n, sim.step_count))
+            prep.tries.append((mu, mu_r, n, sim.step_count))
             prep.steps += sim.step_count
-            known[mu] = (sim, n)
-        return known[mu][1]
+            known[t] = (sim, n)
+        return known[t][1]
 
     def done():
         return min(abs(v[1] - porosity) for v in known.values()) <= tol
 
     # bracket the target, starting from a typical friction; μ = 0 and μ = mu_max are only tried when
     # needed (the frictionless packing is the slowest to settle)
-    start = min(0.1, mu_max)
+    start = 0.1 / mu_max if mu_max > 0.1 else 1.0
     if n_at(start) > porosity:
         lo_mu, hi_mu = 0.0, start
         if n_at(0.0) > porosity + tol:
             raise ValueError(f"porosity = {porosity:g}: too dense for these spheres at p0 = {p0:g} Pa; frictionless "
                              f"{what} gives {known[0.0][1]:.4f}, allowed range [{known[0.0][1] - tol:.4f}, ...]")
     else:
-        lo_mu, hi_mu = start, mu_max
-        if not done() and n_at(mu_max) < porosity - tol:
+        lo_mu, hi_mu = start, top
+        if not done() and n_at(top) < porosity - tol:
             raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; {what} "
-                             f"with friction {mu_max:g} gives {known[mu_max][1]:.4f}, allowed range "
-                             f"[..., {known[mu_max][1] + tol:.4f}]")
+                             f"with friction {mu_max:g} and rolling friction {mu_r_max:g} gives "
+                             f"{known[top][1]:.4f}, allowed range [..., {known[top][1] + tol:.4f}]")
     while not done() and len(prep.tries) < max_tries:
         n_lo, n_hi = n_at(lo_mu), n_at(hi_mu)
         # regula falsi, pulled halfway to the midpoint so that noise in n(μ) cannot stall it
@@ -110,34 +121,36 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
             hi_mu = mid
     if not done():
         raise RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} tries: "
-                           f"(μ, n) = {[(round(a, 4), round(b, 4)) for a, b, _ in prep.tries]}")
-    prep.mu_compaction = min(known, key=lambda m: abs(known[m][1] - porosity))
-    sim = known[prep.mu_compaction][0]
+                           f"(μ, μr, n) = {[(round(a, 4), round(b, 4), round(c, 4)) for a, b, c, _ in prep.tries]}")
+    best = min(known, key=lambda t: abs(known[t][1] - porosity))
+    prep.mu_compaction, prep.mu_r_compaction = _frictions(best, mu_max, mu_r_max)
+    sim = known[best][0]
     sim.law = law
     prep.steps += equilibrate(sim, p0, stress_tol, unbalanced_tol)
     return sim, prep
 
 
 def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
-                      tol: float = 0.002, mu_max: float = 1.0, max_tries: int = 12, stress_tol: float = 0.01,
-                      unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
+                      tol: float = 0.002, mu_max: float = 1.0, mu_r_max: float = 0.5, max_tries: int = 12,
+                      stress_tol: float = 0.01, unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
     """Method 1: isotropic compaction of a cloud to ``p0`` (Pa) with the compaction friction tuned so that
     the porosity is ``porosity`` ± ``tol``; the sample returned has ``law`` restored, in equilibrium at p0."""
-    def make(mu):
-        return _compact(radius, seed, law, mu, p0, stress_tol, unbalanced_tol)[0]
+    def make(mu, mu_r):
+        return _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol)[0]
 
-    return _tune(make, porosity, p0, law, tol, mu_max, max_tries, stress_tol, unbalanced_tol, "compaction")
+    return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
+                 "compaction")
 
 
-def _deposit(radius, seed, law, mu, p0, stress_tol, unbalanced_tol, weight_ratio=0.1, max_steps=500_000):
-    """Method 2 for one friction: settle a random cloud under enhanced gravity, bring the top wall down
+def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio=0.1, max_steps=500_000):
+    """Method 2 for one pair of frictions: settle a random cloud under enhanced gravity, bring the top wall down
     onto it, switch gravity off and compress isotropically to p0 with the six walls."""
     parts, lo, hi = packing.random_cloud(radius, aspect=(2.0, 2.0, 6.0), seed=seed)
     walls = box(lo, hi, mu=0.0, mu_r=0.0)
     density = float(parts.mass[0] / parts.volume()[0])
     height = 0.3 * (hi[2] - lo[2])  # about the settled column
     g = weight_ratio * p0 / (density * height)  # enhanced gravity: the column weighs `weight_ratio` × p0
-    sim = Simulation(parts, walls, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=0.0),
+    sim = Simulation(parts, walls, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r),
                      gravity=(0.0, 0.0, -g))
     settle_speed = 1e-2 * np.sqrt(g * 2.0 * float(radius.mean()))
     while sim.step_count < max_steps:
@@ -155,14 +168,15 @@ def _deposit(radius, seed, law, mu, p0, stress_tol, unbalanced_tol, weight_ratio
 
 
 def prepare_deposition(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
-                       tol: float = 0.002, mu_max: float = 1.0, max_tries: int = 12, stress_tol: float = 0.01,
-                       unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
+                       tol: float = 0.002, mu_max: float = 1.0, mu_r_max: float = 0.5, max_tries: int = 12,
+                       stress_tol: float = 0.01, unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
     """Method 2: deposition under enhanced gravity, top wall, isotropic compression to p0, with the
     deposition friction tuned to the target porosity; ``law`` restored, in equilibrium at p0."""
-    def make(mu):
-        return _deposit(radius, seed, law, mu, p0, stress_tol, unbalanced_tol)
+    def make(mu, mu_r):
+        return _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol)
 
-    return _tune(make, porosity, p0, law, tol, mu_max, max_tries, stress_tol, unbalanced_tol, "deposition")
+    return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
+                 "deposition")
 
 
 def sample_arrays(sim: Simulation) -> dict:
