@@ -138,10 +138,11 @@ def main(sizes, steps: int, threads: int | None, seed: int, export: str | None =
 
 def export_case(n: int, seed: int, folder: Path, steps: int) -> None:
     """Write the packing and the law for a peer code (benchmarks/peers/): packing.csv and case.json."""
-    pos, radius, lo, hi = bench_packing(n, seed)
-    sim = bench_simulation(n, seed)
+    sim = bench_simulation(n, seed)  # not stepped: positions as stored; its dt is the case's
+    p, w = sim.particles, sim.walls
+    lo, hi = (w.point[idx, [0, 1, 2]] for idx in w.box_index())
     folder.mkdir(parents=True, exist_ok=True)
-    np.savetxt(folder / "packing.csv", np.column_stack([pos, radius]), delimiter=",", header="x,y,z,r",
+    np.savetxt(folder / "packing.csv", np.column_stack([p.pos, p.radius]), delimiter=",", header="x,y,z,r",
                comments="", fmt="%.17g")
     case = {"box_lo": lo.tolist(), "box_hi": hi.tolist(), "emod": PAPER_LAW.emod, "kn_ks": PAPER_LAW.kn_ks,
             "mu": PAPER_LAW.mu, "mu_r": PAPER_LAW.mu_r, "density": 2650.0, "dt": sim.dt, "damping": 0.7,

@@ -104,7 +104,7 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
                                "numba": numba.__version__, "threads": numba.get_num_threads()}}
     if sample is not None:
         arrays, meta = results.load_sample(sample)
-        sim = preparation.sample_simulation(arrays, law_of(cfg), damping=cfg["damping"])
+        sim = preparation.sample_simulation(arrays, law_of(cfg))
         summary["sample"] = {"file": str(sample), "meta": meta}
     else:
         sim, prep = prepare(cfg)
@@ -112,7 +112,7 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
                                   "compactions": len(prep.tries),
                                   "steps": prep.steps}
     sim.damping = cfg["damping"]
-    preparation.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])
+    packing.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])
     summary["initial"] = {**state_of(sim), "n_bodies": sim.particles.n, "dt": sim.dt,
                           "local_porosity": measure.local_porosity(sim)}
     report.write_vtk(out / "initial.vtk", sim)

@@ -34,11 +34,23 @@ def active_pairs(sim) -> np.ndarray:
     return _touching(p.pos, p.radius, c.pi, c.pj)
 
 
-def active_wall_contacts(sim) -> np.ndarray:
-    """Boolean mask [mw] of the body–wall rows that are in contact."""
+def pair_overlap_ratios(sim) -> tuple[np.ndarray, np.ndarray]:
+    """Per neighbour pair [m]: centre distance d (m) and overlap (R1 + R2 − d) / min(R1, R2), < 0 if apart."""
+    p, c = sim.particles, sim.contacts
+    d = np.linalg.norm(p.pos[c.pj] - p.pos[c.pi], axis=1)
+    return d, (p.radius[c.pi] + p.radius[c.pj] - d) / np.minimum(p.radius[c.pi], p.radius[c.pj])
+
+
+def wall_overlap_ratios(sim) -> np.ndarray:
+    """Per body–wall row [mw]: overlap over the body radius, (R − distance) / R, < 0 if apart."""
     p, c, w = sim.particles, sim.contacts, sim.walls
     dist = np.einsum("ij,ij->i", p.pos[c.wp] - w.point[c.ww], w.normal[c.ww])
-    return dist < p.radius[c.wp]
+    return (p.radius[c.wp] - dist) / p.radius[c.wp]
+
+
+def active_wall_contacts(sim) -> np.ndarray:
+    """Boolean mask [mw] of the body–wall rows that are in contact."""
+    return wall_overlap_ratios(sim) > 0.0
 
 
 def coordination(sim) -> float:

@@ -128,42 +128,62 @@ def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: f
     Two stages: the radii grow in place (one size factor for all, so the size distribution keeps its
     shape; density constant) by ``growth_per_check`` per ``check_every`` steps until the mean wall
     stress reaches ``p0``, so that bodies rearrange locally instead of being swept across the box;
-    then the six walls are servo-controlled to ``p0``. Stops when every wall stress is within
-    ``stress_tol`` of p0 and the unbalanced-force ratio is below ``unbalanced_tol``; raises
-    ``RuntimeError`` after ``max_steps``. ``progress``: a bar on stderr (None: only on a terminal)
-    showing the worst wall-stress error, the unbalanced force and the porosity.
+    then :func:`equilibrate` holds the six walls at ``p0``. Raises ``RuntimeError`` after
+    ``max_steps``. ``progress``: a bar on stderr (None: only on a terminal) showing the worst
+    wall-stress error and the unbalanced force.
     """
     p0 = check_number("p0", p0, 0.0, None, lo_open=True)
     walls = box(lo, hi, mu=wall_mu, mu_r=0.0)
     sim = Simulation(particles, walls, law, damping=damping)
-    servo = StressServo(walls, {name: p0 for name in walls.names}, vmax=1e-3 * float(particles.radius.mean()) / sim.dt)
-    growing = True
     bar = tqdm(total=100, desc="compaction", unit="%", disable=None if progress is None else not progress,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining} {postfix}")
-    for _ in range(0, max_steps, check_every):
-        if growing:
-            stress = float(box_stress(walls).mean())
-            growing = stress < p0
-            if growing:  # slow down near p0: a jammed packing turns growth straight into overlap
-                _scale_radii(particles, 1.0 + growth_per_check * max(0.02, 1.0 - stress / p0))
-                sim.rebuild()
-        for _ in range(check_every):
-            if not growing:
-                servo.update(sim.dt)
-            sim.step()
-        err = float(np.abs(servo.error()).max())
-        ub = unbalanced_force(sim)
-        # progress: stress build-up to p0 (growth), then convergence of both criteria (servo)
-        done = 50.0 * min(1.0, 1.0 - err) if growing else 50.0 + 50.0 * min(1.0, stress_tol / max(err, 1e-12), unbalanced_tol / max(ub, 1e-12))
+
+    def show(done, err, ub):  # progress: stress build-up to p0 (growth), then both criteria (servo)
         bar.update(max(0.0, done - bar.n))
         bar.set_postfix_str(f"stress error {err:.3f}, unbalanced {ub:.3g}, steps {sim.step_count}")
-        if not growing and err < stress_tol and ub < unbalanced_tol:
-            walls.vel[:] = 0.0
-            bar.close()
-            return sim
-    bar.close()
-    raise RuntimeError(f"compaction to p0 = {p0:g} Pa did not converge in {max_steps} steps: wall stresses "
-                       f"{box_stress(walls).round(0).tolist()} Pa, unbalanced force {unbalanced_force(sim):.3g}")
+
+    try:
+        while (stress := float(box_stress(walls).mean())) < p0:
+            if sim.step_count >= max_steps:
+                raise RuntimeError(f"compaction to p0 = {p0:g} Pa: the mean wall stress is {stress:.4g} Pa after "
+                                   f"{max_steps} steps of growth")
+            # slow down near p0: a jammed packing turns growth straight into overlap
+            _scale_radii(particles, 1.0 + growth_per_check * max(0.02, 1.0 - stress / p0))
+            sim.rebuild()
+            sim.run(check_every)
+            show(50.0 * min(1.0, float(box_stress(walls).mean()) / p0), 1.0 - stress / p0,
+                 unbalanced_force(sim))
+        equilibrate(sim, p0, stress_tol, unbalanced_tol, max_steps - sim.step_count, check_every,
+                    on_check=lambda err, ub: show(50.0 + 50.0 * min(1.0, stress_tol / max(err, 1e-12),
+                                                                    unbalanced_tol / max(ub, 1e-12)), err, ub))
+    finally:
+        bar.close()
+    return sim
+
+
+def equilibrate(sim: Simulation, p0: float, stress_tol: float = 0.01, unbalanced_tol: float = 0.01,
+                max_steps: int = 200_000, check_every: int = 200, on_check=None) -> int:
+    """Hold the six box walls at p0 with a stress servo until every wall stress is within ``stress_tol``
+    and the unbalanced-force ratio below ``unbalanced_tol``; the walls are left at rest. Returns the
+    steps taken; ``on_check(stress error, unbalanced force)`` is called at every check."""
+    w = sim.walls
+    servo = StressServo(w, {name: p0 for name in w.names}, vmax=1e-3 * float(sim.particles.radius.mean()) / sim.dt)
+    start = sim.step_count
+    try:
+        while sim.step_count - start < max_steps:
+            for _ in range(check_every):
+                servo.update(sim.dt)
+                sim.step()
+            err = float(np.abs(servo.error()).max())
+            ub = unbalanced_force(sim)
+            if on_check is not None:
+                on_check(err, ub)
+            if err < stress_tol and ub < unbalanced_tol:
+                return sim.step_count - start
+    finally:
+        w.vel[:] = 0.0
+    raise RuntimeError(f"equilibrium at p0 = {p0:g} Pa not reached in {max_steps} steps: wall stresses "
+                       f"{box_stress(w).round(0).tolist()} Pa, unbalanced force {unbalanced_force(sim):.3g}")
 
 
 def _scale_radii(p: Particles, s: float) -> None:

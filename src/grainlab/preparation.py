@@ -17,7 +17,6 @@ import numpy as np
 from . import measure, packing
 from .law import ContactLaw
 from .results import SAMPLE_ARRAYS
-from .servo import StressServo
 from .simulation import Simulation
 from .state import spheres
 from .validate import check_number
@@ -41,28 +40,8 @@ def _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol):
     """Method 1 for one pair of frictions: growth and six-wall servo to p0."""
     rng = np.random.default_rng(seed)
     parts, lo, hi = packing.lattice_cloud(radius, aspect=(2.0, 2.0, 3.0), rng=rng)
-    sim = packing.compact(parts, lo, hi, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r), p0,
-                          stress_tol=stress_tol, unbalanced_tol=unbalanced_tol)
-    return sim, measure.porosity(sim.particles, measure.box_volume(sim.walls))
-
-
-def equilibrate(sim: Simulation, p0: float, stress_tol: float = 0.01, unbalanced_tol: float = 0.01,
-                max_steps: int = 200_000, check_every: int = 200) -> int:
-    """Hold the six walls at p0 until every wall stress is within ``stress_tol`` and the unbalanced-force
-    ratio below ``unbalanced_tol``; the walls are left at rest. Returns the steps taken."""
-    w = sim.walls
-    servo = StressServo(w, {name: p0 for name in w.names}, vmax=1e-3 * float(sim.particles.radius.mean()) / sim.dt)
-    start = sim.step_count
-    while sim.step_count - start < max_steps:
-        for _ in range(check_every):
-            servo.update(sim.dt)
-            sim.step()
-        if np.all(np.abs(servo.error()) < stress_tol) and measure.unbalanced_force(sim) < unbalanced_tol:
-            w.vel[:] = 0.0
-            return sim.step_count - start
-    w.vel[:] = 0.0
-    raise RuntimeError(f"equilibrium at p0 = {p0:g} Pa not reached in {max_steps} steps: wall stresses "
-                       f"{measure.box_stress(w).round(0).tolist()} Pa, unbalanced force {measure.unbalanced_force(sim):.3g}")
+    return packing.compact(parts, lo, hi, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r), p0,
+                           stress_tol=stress_tol, unbalanced_tol=unbalanced_tol)
 
 
 def _frictions(t: float, mu_max: float, mu_r_max: float) -> tuple[float, float]:
@@ -126,7 +105,7 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
     prep.mu_compaction, prep.mu_r_compaction = _frictions(best, mu_max, mu_r_max)
     sim = known[best][0]
     sim.law = law
-    prep.steps += equilibrate(sim, p0, stress_tol, unbalanced_tol)
+    prep.steps += packing.equilibrate(sim, p0, stress_tol, unbalanced_tol)
     return sim, prep
 
 
@@ -136,7 +115,7 @@ def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: Conta
     """Method 1: isotropic compaction of a cloud to ``p0`` (Pa) with the compaction friction tuned so that
     the porosity is ``porosity`` ± ``tol``; the sample returned has ``law`` restored, in equilibrium at p0."""
     def make(mu, mu_r):
-        return _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol)[0]
+        return _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol)
 
     return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
                  "compaction")
@@ -163,7 +142,7 @@ def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight
     walls.point[top, 2] = float((parts.pos[:, 2] + parts.radius).max())  # top wall onto the grains
     sim.gravity = np.zeros(3)
     sim.rebuild()
-    equilibrate(sim, p0, stress_tol, unbalanced_tol)
+    packing.equilibrate(sim, p0, stress_tol, unbalanced_tol)
     return sim
 
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from . import interaction
+from . import interaction, measure
 from .broadphase import default_skin
 from .contacts import ContactStore
 from .integrator import advance, body_timesteps
@@ -82,15 +82,13 @@ class Simulation:
     def _check_initial_overlaps(self) -> None:
         p, c, w = self.particles, self.contacts, self.walls
         if c.n_pairs:
-            d = np.linalg.norm(p.pos[c.pj] - p.pos[c.pi], axis=1)
-            ratio = (p.radius[c.pi] + p.radius[c.pj] - d) / np.minimum(p.radius[c.pi], p.radius[c.pj])
+            d, ratio = measure.pair_overlap_ratios(self)
             k = int(np.argmax(ratio))
             if d[k] == 0.0 or ratio[k] > self.max_overlap:
                 raise ValueError(f"bodies {int(p.id[c.pi[k]])} and {int(p.id[c.pj[k]])} start with an overlap of "
                                  f"{ratio[k]:.3g} of the smaller radius: must be <= max_overlap = {self.max_overlap:g}")
         if c.wp.shape[0]:
-            dist = np.einsum("ij,ij->i", p.pos[c.wp] - w.point[c.ww], w.normal[c.ww])
-            ratio = (p.radius[c.wp] - dist) / p.radius[c.wp]
+            ratio = measure.wall_overlap_ratios(self)
             k = int(np.argmax(ratio))
             if ratio[k] > self.max_overlap:
                 raise ValueError(f"body {int(p.id[c.wp[k]])} starts with an overlap of {ratio[k]:.3g} of its radius "
@@ -222,10 +220,8 @@ class Simulation:
     # -- diagnosis ---------------------------------------------------------------------------------
     def _fail_overlap(self, worst: float) -> None:
         p, c = self.particles, self.contacts
-        d = np.linalg.norm(p.pos[c.pj] - p.pos[c.pi], axis=1) if c.n_pairs else np.zeros(0)
-        ratio_pp = (p.radius[c.pi] + p.radius[c.pj] - d) / np.minimum(p.radius[c.pi], p.radius[c.pj])
-        dist_w = np.einsum("ij,ij->i", p.pos[c.wp] - self.walls.point[c.ww], self.walls.normal[c.ww])
-        ratio_pw = (p.radius[c.wp] - dist_w) / p.radius[c.wp]
+        ratio_pp = measure.pair_overlap_ratios(self)[1]
+        ratio_pw = measure.wall_overlap_ratios(self)
         if ratio_pp.size and (not ratio_pw.size or ratio_pp.max() >= ratio_pw.max()):
             k = int(np.argmax(ratio_pp))
             bodies = (int(p.id[c.pi[k]]), int(p.id[c.pj[k]]))
