@@ -5,6 +5,20 @@ import grainlab as gl
 from grainlab import measure, packing
 
 
+PAPER = gl.ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)  # Table 3
+
+
+def compacted(n: int, seed: int, mu_prep: float, p0: float, law=PAPER):
+    """``n`` polydisperse spheres (size ratio 1.7) compacted to p0 with friction ``mu_prep``, then given ``law``."""
+    rng = np.random.default_rng(seed)
+    radius = packing.uniform_radii(n, 1e-3, 1.7, rng)
+    parts, lo, hi = packing.lattice_cloud(radius, rng=rng)
+    sim = packing.compact(parts, lo, hi, gl.ContactLaw(mu=mu_prep, mu_r=0.0), p0, stress_tol=0.01,
+                          unbalanced_tol=0.01)
+    sim.law = law
+    return sim
+
+
 @pytest.fixture(scope="session")
 def confined_packing():
     """400 polydisperse spheres compacted to 100 kPa between six walls with μ = 0.1 (a dense, stable

@@ -37,7 +37,8 @@ def test_prepare_then_triaxial_writes_a_complete_result_folder(sample, tmp_path)
              "--out", str(out))
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["history.csv", "summary.json", "sample.png", "initial.vtk", "peak.vtk", "final.vtk", "q_axial_strain.png",
+        ["run.json", "config.toml", "checkpoint.npz", "checkpoint-previous.npz", "history.csv", "summary.json",
+         "sample.png", "initial.vtk", "peak.vtk", "final.vtk", "q_axial_strain.png",
          "volumetric_axial_strain.png", "stress_path.png", "void_ratio_log_p.png", "fabric_axial_strain.png"])
     with open(out / "history.csv") as f:
         rows = list(csv.reader(f))
@@ -72,7 +73,7 @@ def test_undrained_extension_from_a_toml_config(sample, tmp_path):
 
 @pytest.mark.parametrize("args,text", [
     (["triaxial", "--preset", "paper-cubes", "--out", "x"], "preset = 'paper-cubes': must be one of paper-spheres"),
-    (["triaxial", "--porosity", "1.5", "--out", "x"], "porosity (command line) = 1.5: must be in (0, 1]"),
+    (["triaxial", "--porosity", "1.5", "--out", "x"], "porosity (command line) = 1.5: must be in (0, 1)"),
     (["triaxial", "--p0=-400e3", "--out", "x"], "p0 (command line) = -400000.0: must be in (0, inf) Pa"),
     (["triaxial", "--p0", "abc", "--out", "x"], "--p0 = 'abc': must be a number"),
     (["triaxial", "--n", "12.5", "--out", "x"], "--n = '12.5': must be an integer"),
@@ -135,7 +136,8 @@ def test_ctrl_c_stops_cleanly_with_what_was_recorded(sample, tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "interrupted"
+    assert summary["status"] == "interrupted" and summary["signal"] == "SIGINT"
+    assert summary["last_checkpoint"]["rows"] == summary["rows"]  # checkpointed at the stop, resumable
     with open(out / "history.csv") as f:
         assert len(list(csv.reader(f))) - 1 == summary["rows"] >= 2
 

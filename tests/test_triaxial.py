@@ -7,20 +7,12 @@ import numpy as np
 import pytest
 
 import grainlab as gl
-from grainlab import measure, packing
+from conftest import PAPER, compacted
+from grainlab import measure
 from grainlab.triaxial import COLUMNS, Triaxial
 
-PAPER = gl.ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
-
-
 def _sample(mu_prep, seed=3, n=500, p0=100e3):
-    rng = np.random.default_rng(seed)
-    radius = packing.uniform_radii(n, 1e-3, 1.7, rng)
-    parts, lo, hi = packing.lattice_cloud(radius, rng=rng)
-    sim = packing.compact(parts, lo, hi, gl.ContactLaw(mu=mu_prep, mu_r=0.0), p0, stress_tol=0.01,
-                          unbalanced_tol=0.01)
-    sim.law = PAPER
-    return sim
+    return compacted(n, seed, mu_prep, p0)
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``.
+"""Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``, ``resume``.
 
 Bad input exits with status 2 and one line naming the option, the value and what is allowed.
 """
@@ -14,6 +14,9 @@ from .simulation import SimulationError
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, status 2, no usage dump
+        if message.endswith("expected one argument"):  # "--p0 -4e5": argparse reads -4e5 as an option
+            option = message.split()[1].rstrip(":")
+            message += f" (write a negative value as {option}=-1e3)"
         sys.stderr.write(f"grainlab: error: {message}\n")
         sys.exit(2)
 
@@ -64,10 +67,12 @@ def _experiment_options(p: argparse.ArgumentParser, names) -> None:
 
 PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "size_ratio", "psd", "density", "method", "porosity", "p0",
            "porosity_tol", "stress_tol", "unbalanced_tol", "seed", "damping")
-TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every")
+TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every", "checkpoint_every")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .config import SCHEMA
+
     ap = _Parser(prog="grainlab", description="DEM simulation of sand in laboratory tests")
     ap.add_argument("--version", action="version", version=f"grainlab {__version__}")
     sub = ap.add_subparsers(dest="command", parser_class=_Parser)
@@ -89,20 +94,72 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out folder")
     tr.add_argument("--lab", metavar="FILE.csv", default=None,
                     help="laboratory curves (axial_strain, q_kPa, volumetric_strain, ...) to overlay and compare")
+    rs = sub.add_parser("resume", help="continue an interrupted or killed triaxial run from its last checkpoint")
+    rs.add_argument("run", metavar="RUN_DIR", help="result folder of the run")
+    rs.add_argument("--threads", type=_positive_int("--threads"), default=None,
+                    help="Numba threads (default: those of the run; results do not depend on it)")
+    rs.add_argument("--checkpoint-every", dest="checkpoint_every", type=_schema_value(SCHEMA["checkpoint_every"]),
+                    default=None, metavar="FLOAT", help="wall-clock seconds between checkpoints [s] (default: the run's)")
+    ap.commands = sub.choices
     return ap
+
+
+def _set_threads(threads) -> None:
+    import numba
+
+    if threads is not None:
+        if threads > numba.config.NUMBA_NUM_THREADS:
+            raise ValueError(f"--threads = {threads}: must be in [1, {numba.config.NUMBA_NUM_THREADS}]")
+        numba.set_num_threads(threads)
+
+
+def _exit_status(summary: dict) -> int:
+    import signal
+
+    if summary["status"] == "complete":
+        return 0
+    if summary["status"] == "interrupted":
+        return 128 + int(signal.Signals[summary.get("signal", "SIGINT")])
+    return 1
+
+
+def _report(out, summary: dict) -> int:
+    import json
+
+    line = {"out": str(out), "status": summary["status"], "peak_q_kPa": summary.get("peak", {}).get("q_kPa")}
+    if "lab" in summary:
+        line["lab_rms"] = summary["lab"]["rms"]
+    if summary["status"] != "complete":
+        line["reason"] = summary.get("reason")
+    print(json.dumps(line))
+    return _exit_status(summary)
+
+
+def _resume(args) -> int:
+    import json
+    from pathlib import Path
+
+    from . import experiments
+
+    import numba
+
+    if args.threads is None:  # the run's own count, where this machine has that many
+        try:
+            recorded = int(json.loads((Path(args.run) / "run.json").read_text())["environment"]["threads"])
+            args.threads = max(1, min(recorded, numba.config.NUMBA_NUM_THREADS))
+        except (OSError, ValueError, KeyError, TypeError):
+            pass  # experiments.resume names what is wrong with the folder
+    _set_threads(args.threads)
+    return _report(args.run, experiments.resume(args.run, checkpoint_every=args.checkpoint_every))
 
 
 def _experiment(args) -> int:
     import json
 
-    import numba
 
     from . import config, experiments
 
-    if args.threads is not None:
-        if args.threads > numba.config.NUMBA_NUM_THREADS:
-            raise ValueError(f"--threads = {args.threads}: must be in [1, {numba.config.NUMBA_NUM_THREADS}]")
-        numba.set_num_threads(args.threads)
+    _set_threads(args.threads)
     names = PREPARE if args.command == "prepare" else TRIAXIAL
     cfg = config.resolve(args.preset, args.config, {k: getattr(args, k) for k in names})
     if args.command == "prepare":
@@ -110,16 +167,28 @@ def _experiment(args) -> int:
         print(json.dumps({"sample": args.out, **meta["state"], "mu_compaction": meta["mu_compaction"]}))
         return 0
     summary = experiments.run_triaxial(cfg, args.out, sample=args.sample, overwrite=args.overwrite, lab=args.lab)
-    line = {"out": args.out, "status": summary["status"], "peak_q_kPa": summary["peak"]["q_kPa"]}
-    if "lab" in summary:
-        line["lab_rms"] = summary["lab"]["rms"]
-    print(json.dumps(line))
-    return {"complete": 0, "interrupted": 130}.get(summary["status"], 1)
+    return _report(args.out, summary)
+
+
+def _unknown_arguments(ap, args, extra) -> None:
+    """One line for arguments argparse does not know, with the nearest option of the command suggested."""
+    import difflib
+
+    sub = ap.commands.get(args.command, ap)
+    options = [o for a in sub._actions for o in a.option_strings]
+    word = extra[0].split("=", 1)[0]
+    if not word.startswith("-"):
+        ap.error(f"unexpected argument {word!r} for grainlab {args.command or ''}".rstrip())
+    near = difflib.get_close_matches(word, options, n=1)
+    usage = " ".join(["grainlab", *([args.command] if args.command else []), "--help"])
+    ap.error(f"unknown option {word!r}" + (f"; did you mean {near[0]!r}?" if near else f"; see {usage}"))
 
 
 def main(argv=None) -> int:
     ap = build_parser()
-    args = ap.parse_args(argv)
+    args, extra = ap.parse_known_args(argv)
+    if extra:
+        _unknown_arguments(ap, args, extra)
     if args.command is None:
         ap.print_help()
         return 0
@@ -127,13 +196,12 @@ def main(argv=None) -> int:
         if args.command == "bench":
             from . import bench
 
-            import numba
-
-            if args.threads is not None and args.threads > numba.config.NUMBA_NUM_THREADS:
-                raise ValueError(f"--threads = {args.threads}: must be in [1, {numba.config.NUMBA_NUM_THREADS}]")
+            _set_threads(args.threads)
             bench.main(args.n or bench.SIZES, args.steps, args.threads, args.seed, args.export)
         elif args.command in ("prepare", "triaxial"):
             return _experiment(args)
+        elif args.command == "resume":
+            return _resume(args)
     except ValueError as e:
         sys.stderr.write(f"grainlab: error: {e}\n")
         return 2

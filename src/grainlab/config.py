@@ -8,6 +8,7 @@ Unknown names are rejected with the nearest valid name suggested.
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import tomllib
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ class Param:
     help: str
     lo_open: bool = False
     choices: tuple = ()
+    hi_open: bool = False
 
     def check(self, value, source: str):
         where = f"{self.name} ({source})"
@@ -52,15 +54,18 @@ class Param:
         if self.lo is not None:
             bad |= value <= self.lo if self.lo_open else value < self.lo
         if self.hi is not None:
-            bad |= value > self.hi
+            bad |= value >= self.hi if self.hi_open else value > self.hi
         if bad:
-            raise ValueError(f"{where} = {value!r}: must be in {self._range()} {self.unit}".rstrip())
+            what = "an integer in" if self.kind is int else "in"
+            raise ValueError(f"{where} = {value!r}: must be {what} {self._range()} {self.unit}".rstrip())
         return value
 
     def _range(self) -> str:
-        lo = "-inf" if self.lo is None else f"{self.lo:g}"
-        hi = "inf" if self.hi is None else f"{self.hi:g}"
-        return f"{'(' if self.lo_open or self.lo is None else '['}{lo}, {hi}{']' if self.hi is not None else ')'}"
+        fmt = (lambda v: str(int(v))) if self.kind is int else (lambda v: f"{v:g}")
+        lo = "-inf" if self.lo is None else fmt(self.lo)
+        hi = "inf" if self.hi is None else fmt(self.hi)
+        closed = self.hi is not None and not self.hi_open
+        return f"{'(' if self.lo_open or self.lo is None else '['}{lo}, {hi}{']' if closed else ')'}"
 
 
 SCHEMA = {p.name: p for p in (
@@ -74,7 +79,8 @@ SCHEMA = {p.name: p for p in (
     Param("density", float, "kg/m3", 0.0, None, 2650.0, "grain density", lo_open=True),
     Param("method", str, "", None, None, "isotropic", "preparation method (Section 2.4)",
           choices=("isotropic", "deposition")),
-    Param("porosity", float, "", 0.0, 1.0, 0.400, "target porosity n_b after preparation (Eq. 14)", lo_open=True),
+    Param("porosity", float, "", 0.0, 1.0, 0.400, "target porosity n_b after preparation (Eq. 14)", lo_open=True,
+          hi_open=True),
     Param("p0", float, "Pa", 0.0, None, 400e3, "isotropic consolidation pressure", lo_open=True),
     Param("porosity_tol", float, "", 0.0, 0.05, 0.002, "porosity tolerance of the friction tuning", lo_open=True),
     Param("stress_tol", float, "", 0.0, 0.2, 0.01, "equilibrium: largest relative wall-stress error", lo_open=True),
@@ -85,6 +91,8 @@ SCHEMA = {p.name: p for p in (
     Param("inertial_number", float, "", 0.0, 1e-2, 1e-4, "target inertial number I", lo_open=True),
     Param("record_every", float, "", 0.0, 0.1, 1e-3, "axial strain between recorded rows", lo_open=True),
     Param("damping", float, "", 0.0, 0.99, 0.7, "local damping coefficient"),
+    Param("checkpoint_every", float, "s", 0.0, None, 120.0, "wall-clock time between two checkpoints of a run",
+          lo_open=True),
 )}
 
 PRESETS = {
@@ -114,8 +122,10 @@ def read_toml(path) -> dict:
     return {"preset": preset, **data}
 
 
-def resolve(preset: str | None = None, config: str | None = None, overrides: dict | None = None) -> dict:
-    """Defaults ← preset ← TOML file ← overrides, validated; returns {name: value, "preset": name}."""
+def resolve(preset: str | None = None, config: str | None = None, overrides: dict | None = None,
+            source: str = "command line") -> dict:
+    """Defaults ← preset ← TOML file ← overrides (named ``source`` in messages), validated; returns
+    {name: value, "preset": name}."""
     values = {name: p.default for name, p in SCHEMA.items()}
     layers = []
     file_values = read_toml(config) if config else {}
@@ -126,7 +136,7 @@ def resolve(preset: str | None = None, config: str | None = None, overrides: dic
     layers.append((PRESETS[preset], f"preset {preset}"))
     if config:
         layers.append((file_values, f"config {config}"))
-    layers.append(({k: v for k, v in (overrides or {}).items() if v is not None}, "command line"))
+    layers.append(({k: v for k, v in (overrides or {}).items() if v is not None}, source))
     for layer, source in layers:
         for name, value in layer.items():
             if name not in SCHEMA:
@@ -134,3 +144,23 @@ def resolve(preset: str | None = None, config: str | None = None, overrides: dic
             values[name] = SCHEMA[name].check(value, source)
     values["preset"] = preset
     return values
+
+
+def complete(cfg: dict) -> dict:
+    """A parameter dict from Python (its optional ``"preset"`` first, then the rest), validated and
+    completed exactly as the command line is; idempotent on a resolved config."""
+    if not isinstance(cfg, dict):
+        raise ValueError(f"config = {cfg!r}: must be a dict of parameters")
+    rest = {k: v for k, v in cfg.items() if k != "preset"}
+    return resolve(preset=cfg.get("preset"), overrides=rest, source="python")
+
+
+def to_toml(cfg: dict) -> str:
+    """A resolved config as TOML that ``--config`` reads back to the same values (unset values left out)."""
+    lines = [f"preset = {json.dumps(cfg['preset'])}"]
+    for name in SCHEMA:
+        value = cfg.get(name)
+        if value is None:
+            continue
+        lines.append(f"{name} = {json.dumps(value) if isinstance(value, str) else repr(value)}")
+    return "\n".join(lines) + "\n"

@@ -1,14 +1,23 @@
-"""Experiment drivers: prepare a sample, run a triaxial test into a result folder.
+"""Experiment drivers: prepare a sample, run a triaxial test into a result folder, resume it.
 
-A result folder holds ``history.csv`` (one row per strain increment, columns of
-:data:`grainlab.triaxial.COLUMNS`) and ``summary.json``, written last, with ``"status"`` one of
-``complete``, ``interrupted`` (Ctrl-C) or ``failed`` (with the reason).
+A result folder holds, from the start, ``run.json`` (what is needed to rerun it exactly: resolved
+config, sample, versions, threads) and ``config.toml`` (the resolved parameters, for ``--config``);
+along the run ``history.csv`` (one row per strain increment, columns of
+:data:`grainlab.triaxial.COLUMNS`) and checkpoints (:mod:`grainlab.checkpoint`); and at the end
+``summary.json``, written last, with ``"status"`` one of ``complete``, ``interrupted`` (SIGINT or
+SIGTERM: resumable with :func:`resume`) or ``failed`` (with the reason; the last good checkpoint and
+all recorded rows are kept).
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 import math
 import platform
+import signal
+import threading
 import time
 from pathlib import Path
 
@@ -16,7 +25,7 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
-from . import __version__, measure, packing, preparation, psd, report, results
+from . import __version__, checkpoint, config, measure, packing, preparation, psd, report, results
 from .law import ContactLaw
 from .simulation import SimulationError
 from .triaxial import COLUMNS, Triaxial
@@ -34,6 +43,21 @@ def radii_of(cfg: dict) -> np.ndarray:
         d, passing = psd.read_grading(cfg["psd"])
         return 0.5 * psd.sample_diameters(d, passing, cfg["n"], rng)
     return packing.uniform_radii(cfg["n"], 1e-3, cfg["size_ratio"], rng)
+
+
+DENSEST_SPHERES = 1.0 - math.pi / math.sqrt(18.0)  # porosity of the face-centred cubic packing (Kepler)
+
+
+def check_inputs(cfg: dict) -> dict:
+    """The resolved, validated ``cfg``, with the checks that need more than one value or a file: a
+    porosity spheres can have, a readable grading file. Done before anything is written."""
+    cfg = config.complete(cfg)
+    if cfg["porosity"] <= DENSEST_SPHERES:
+        raise ValueError(f"porosity = {cfg['porosity']!r}: spheres cannot pack below {DENSEST_SPHERES:.4f} (the "
+                         "densest packing, face-centred cubic); allowed (0.2595, 1)")
+    if cfg.get("psd"):
+        psd.read_grading(cfg["psd"])
+    return cfg
 
 
 def prepare(cfg: dict):
@@ -56,6 +80,7 @@ def state_of(sim) -> dict:
 
 def save_prepared(cfg: dict, path) -> dict:
     """Prepare a sample and write it to ``path`` (NPZ); returns its metadata."""
+    cfg = check_inputs(cfg)
     path = Path(path)
     if not path.parent.is_dir():
         raise ValueError(f"--out {str(path)!r}: folder {str(path.parent)!r} does not exist")
@@ -79,17 +104,38 @@ def _check_out(out: Path, overwrite: bool) -> None:
         probe.unlink()
     except OSError as e:
         raise ValueError(f"--out {str(out)!r}: not writable ({e.strerror})") from None
-    for name in ("summary.json", "history.csv"):
+    for name in ("summary.json", "history.csv", "run.json", "config.toml", checkpoint.NAME, checkpoint.PREVIOUS):
         (out / name).unlink(missing_ok=True)
-    for old in list(out.glob("*.png")) + list(out.glob("*.vtk")):
+    for old in list(out.glob("*.png")) + list(out.glob("*.vtk")) + list(out.glob(".*.tmp")):
         old.unlink()
+
+
+RUN_FORMAT = "grainlab-run"
+RUN_VERSION = 1
+
+
+def environment() -> dict:
+    """What a bit-identical rerun needs besides the inputs: versions, thread count, machine."""
+    return {"grainlab": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "numba": numba.__version__, "threads": numba.get_num_threads(), "platform": platform.platform(),
+            "machine": platform.machine()}
+
+
+def _sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress: bool | None = None,
                  lab=None) -> dict:
     """Prepare (or read ``sample``), consolidate at p0, load along ``cfg['path']``; write the result folder:
-    history.csv, plots (PNG, with the ``lab`` CSV curves overlaid), sample.png, VTK files of the bodies
-    at the start, the peak and the end, and summary.json last."""
+    run.json and config.toml first, history.csv and checkpoints along the run, plots (PNG, with the
+    ``lab`` CSV curves overlaid), sample.png, VTK files of the bodies at the start, the peak and the
+    end, and summary.json last. ``cfg`` is validated by :func:`check_inputs`."""
+    cfg = check_inputs(cfg)
     out = Path(out)
     lab_curves = report.read_lab(lab) if lab is not None else None
     target = cfg["axial_strain"]
@@ -97,62 +143,238 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
     if target == 0.0 or (target > 0) != compression:
         want = "> 0 (compression shortens the sample)" if compression else "< 0 (extension lengthens it)"
         raise ValueError(f"--axial-strain = {target!r}: must be {want} for --path {cfg['path']}")
-    _check_out(out, overwrite)
-    t0 = time.perf_counter()
-    summary = {"status": "running", "grainlab": __version__, "inputs": dict(cfg),
-               "environment": {"python": platform.python_version(), "numpy": np.__version__,
-                               "numba": numba.__version__, "threads": numba.get_num_threads()}}
     if sample is not None:
         arrays, meta = results.load_sample(sample)
-        sim = preparation.sample_simulation(arrays, law_of(cfg))
-        summary["sample"] = {"file": str(sample), "meta": meta}
-    else:
-        sim, prep = prepare(cfg)
-        summary["preparation"] = {"mu_compaction": prep.mu_compaction, "mu_r_compaction": prep.mu_r_compaction,
-                                  "compactions": len(prep.tries),
-                                  "steps": prep.steps}
-    sim.damping = cfg["damping"]
-    packing.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])
-    summary["initial"] = {**state_of(sim), "n_bodies": sim.particles.n, "dt": sim.dt,
-                          "local_porosity": measure.local_porosity(sim)}
-    report.write_vtk(out / "initial.vtk", sim)
-    report.render_sample(out / "sample.png", sim)
-    tx = Triaxial(sim, cfg["path"], cfg["p0"], inertial_number=cfg["inertial_number"], density=cfg["density"],
-                  record_every=cfg["record_every"])
-    summary["strain_rate_per_s"] = tx.strain_rate
-    steps0 = sim.step_count
-    bar = tqdm(total=abs(target), desc=cfg["path"], unit="strain", disable=None if progress is None else not progress,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| εa {postfix} [{elapsed}<{remaining}]")
+    _check_out(out, overwrite)
+    run = {"format": RUN_FORMAT, "version": RUN_VERSION, "config": cfg, "environment": environment(),
+           "sample": None if sample is None else {"file": str(Path(sample).resolve()), "sha256": _sha256(sample)},
+           "lab": None if lab is None else str(Path(lab).resolve())}
+    results.write_json(out / "run.json", run)
+    results.write_atomic(out / "config.toml", config.to_toml(cfg).encode())
+    driver = _Driver(out, run, lab_curves, progress)
+    return driver.start(None if sample is None else (arrays, meta))
 
-    peak = [0.0]
 
-    def on_row(tx, row):
-        results.write_csv(out / "history.csv", COLUMNS, tx.history.rows)
-        if abs(row[2]) > peak[0]:
-            peak[0] = abs(row[2])
-            report.write_vtk(out / "peak.vtk", sim)
-        bar.update(abs(row[0]) - bar.n)
-        bar.set_postfix_str(f"{row[0]:.4f}, q {row[2]:.1f} kPa")
+def resume(out, progress: bool | None = None, checkpoint_every: float | None = None) -> dict:
+    """Continue the run in folder ``out`` from its last checkpoint (from the start if it has none, or
+    from the previous checkpoint if the last is damaged); the result is the one an uninterrupted run
+    gives, to the last digit. ``ValueError`` if the folder is not a resumable run."""
+    out = Path(out)
+    run = _read_run(out)
+    status = _status(out)
+    if status == "complete":
+        raise ValueError(f"run {str(out)!r}: already complete; nothing to resume")
+    if status == "failed":
+        reason = json.loads((out / "summary.json").read_text()).get("reason", "")
+        raise ValueError(f"run {str(out)!r}: failed ({reason}); resuming would repeat the failure, fix the cause "
+                         "and start a new run")
+    if checkpoint_every is not None:
+        run["config"]["checkpoint_every"] = config.SCHEMA["checkpoint_every"].check(checkpoint_every,
+                                                                                    "command line")
+    lab_curves = report.read_lab(run["lab"]) if run["lab"] is not None else None
+    latest = checkpoint.read_latest(out)
+    if latest is None:  # killed before its first checkpoint: start again, same inputs
+        sample = run["sample"]
+        if sample is not None and (not Path(sample["file"]).is_file() or _sha256(sample["file"]) != sample["sha256"]):
+            raise ValueError(f"run {str(out)!r}: has no checkpoint, and its sample {sample['file']!r} is missing or "
+                             "has changed since the run started; start a new run")
+        return run_triaxial(run["config"], out, None if sample is None else sample["file"], overwrite=True,
+                            progress=progress, lab=run["lab"])
+    tx, state, path = latest
+    (out / "summary.json").unlink(missing_ok=True)  # running again: the folder must not look finished
+    driver = _Driver(out, run, lab_curves, progress)
+    driver.state = state
+    driver.state["resumes"].append({"from_step": tx.sim.step_count, "checkpoint": path.name,
+                                    "environment": environment()})
+    return driver.load(tx)
 
+
+def _read_run(out: Path) -> dict:
+    path = out / "run.json"
+    if not out.is_dir():
+        raise ValueError(f"run {str(out)!r}: no such folder")
+    if not path.is_file():
+        raise ValueError(f"run {str(out)!r}: not a grainlab run folder (no run.json)")
     try:
-        tx.run(target, callback=on_row)
-        summary["status"] = "complete"
-    except KeyboardInterrupt:
-        summary["status"] = "interrupted"
-    except SimulationError as e:
-        summary["status"] = "failed"
-        summary["reason"] = str(e)
-    finally:
-        bar.close()
+        run = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"run {str(out)!r}: run.json is not readable ({e})") from None
+    if not isinstance(run, dict) or run.get("format") != RUN_FORMAT or run.get("version") != RUN_VERSION:
+        raise ValueError(f"run {str(out)!r}: run.json is not a version-{RUN_VERSION} grainlab run record")
+    run["config"] = config.complete(run["config"])
+    return run
+
+
+def _status(out: Path):
+    path = out / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text()).get("status")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+        return None
+
+
+class _Stop(Exception):
+    """A signal asked the run to stop at the next check point (after a checkpoint is written)."""
+
+
+class _Driver:
+    """One triaxial run into a result folder; ``state`` is what its checkpoints carry besides the
+    simulation: the summary so far, the peak, the elapsed time, the resumes."""
+
+    def __init__(self, out: Path, run: dict, lab_curves, progress):
+        self.out, self.run, self.cfg = out, run, run["config"]
+        self.lab_curves, self.progress = lab_curves, progress
+        self.state = {"summary": {"status": "running", "grainlab": __version__, "inputs": dict(self.cfg),
+                                  "environment": run["environment"]},
+                      "peak": 0.0, "elapsed_s": 0.0, "steps0": 0, "checkpoints": 0, "resumes": []}
+        self.t0 = time.perf_counter()
+        self.loading = False
+        self.caught = None
+        self.last_checkpoint = None
+
+    # -- phases ------------------------------------------------------------------------------------
+    def start(self, sample) -> dict:
+        """Preparation (or the stored sample), consolidation at p0, then loading."""
+        cfg, summary = self.cfg, self.state["summary"]
+        try:
+            with self._signals():
+                if sample is not None:
+                    arrays, meta = sample
+                    sim = preparation.sample_simulation(arrays, law_of(cfg))
+                    summary["sample"] = {**self.run["sample"], "meta": meta}
+                else:
+                    sim, prep = prepare(cfg)
+                    summary["preparation"] = {"mu_compaction": prep.mu_compaction,
+                                              "mu_r_compaction": prep.mu_r_compaction,
+                                              "compactions": len(prep.tries), "steps": prep.steps}
+                sim.damping = cfg["damping"]
+                packing.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])
+        except KeyboardInterrupt:
+            return self._finish_early("interrupted", "stopped by a signal before the loading started")
+        except (SimulationError, RuntimeError) as e:
+            return self._finish_early("failed", f"before the loading: {e}")
+        summary["initial"] = {**state_of(sim), "n_bodies": sim.particles.n, "dt": sim.dt,
+                              "local_porosity": measure.local_porosity(sim)}
+        report.write_vtk(self.out / "initial.vtk", sim)
+        report.render_sample(self.out / "sample.png", sim)
+        tx = Triaxial(sim, cfg["path"], cfg["p0"], inertial_number=cfg["inertial_number"], density=cfg["density"],
+                      record_every=cfg["record_every"])
+        summary["strain_rate_per_s"] = tx.strain_rate
+        self.state["steps0"] = sim.step_count
+        return self.load(tx)
+
+    def load(self, tx: Triaxial) -> dict:
+        """Load to the target strain, checkpointing on time and on SIGINT/SIGTERM; then finish."""
+        sim, summary, out = tx.sim, self.state["summary"], self.out
+        target = self.cfg["axial_strain"]
+        if tx.history.rows:
+            results.write_csv(out / "history.csv", COLUMNS, tx.history.rows)
+        self._checkpoint(tx)
+        bar = tqdm(total=abs(target), initial=abs(tx.axial_strain()), desc=self.cfg["path"], unit="strain",
+                   disable=None if self.progress is None else not self.progress,
+                   bar_format="{desc}: {percentage:3.0f}%|{bar}| εa {postfix} [{elapsed}<{remaining}]")
+
+        def on_row(tx, row):
+            results.write_csv(out / "history.csv", COLUMNS, tx.history.rows)
+            if abs(row[2]) > self.state["peak"]:
+                self.state["peak"] = abs(row[2])
+                report.write_vtk(out / "peak.vtk", sim)
+            bar.update(abs(row[0]) - bar.n)
+            bar.set_postfix_str(f"{row[0]:.4f}, q {row[2]:.1f} kPa")
+
+        def on_check(tx):
+            if self.caught is not None:
+                self._checkpoint(tx)
+                raise _Stop(signal.Signals(self.caught).name)
+            if time.monotonic() - self.last_checkpoint >= self.cfg["checkpoint_every"]:
+                self._checkpoint(tx)
+
+        good = True
+        try:
+            with self._signals():
+                self.loading = True
+                tx.run(target, callback=on_row, on_check=on_check)
+            summary["status"] = "complete"
+            self._checkpoint(tx)
+        except _Stop as e:
+            summary["status"] = "interrupted"
+            summary["signal"] = str(e)
+            summary["reason"] = f"stopped by {e} after a checkpoint; continue with: grainlab resume {out}"
+        except KeyboardInterrupt:
+            summary["status"] = "interrupted"
+            summary["reason"] = f"interrupted; continue from the last checkpoint with: grainlab resume {out}"
+        except SimulationError as e:
+            summary["status"] = "failed"
+            summary["reason"] = str(e)
+            good = np.isfinite(sim.particles.pos).all()
+        finally:
+            bar.close()
+            self.loading = False
+        return self._finish(tx, good)
+
+    # -- checkpoints and signals -------------------------------------------------------------------
+    def _checkpoint(self, tx: Triaxial) -> None:
+        self.state["elapsed_s"] += time.perf_counter() - self.t0
+        self.t0 = time.perf_counter()
+        self.state["checkpoints"] += 1
+        checkpoint.write(self.out, tx, self.state)
+        self.state["summary"]["last_checkpoint"] = {"step": tx.sim.step_count, "axial_strain": tx.axial_strain(),
+                                                    "rows": len(tx.history)}
+        self.last_checkpoint = time.monotonic()
+
+    @contextlib.contextmanager
+    def _signals(self):
+        """SIGINT and SIGTERM: while loading, stop at the next check after a checkpoint (a second signal
+        stops at once); before, stop at once."""
+        def handle(signum, frame):
+            if self.loading and self.caught is None:
+                self.caught = signum
+            else:
+                raise KeyboardInterrupt
+
+        old = {}
+        if threading.current_thread() is threading.main_thread():
+            old = {s: signal.signal(s, handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    # -- the end -----------------------------------------------------------------------------------
+    def _finish_early(self, status: str, reason: str) -> dict:
+        summary = self.state["summary"]
+        summary.update(status=status, reason=reason, rows=0, steps=0,
+                       wall_clock_s=self.state["elapsed_s"] + time.perf_counter() - self.t0)
+        results.write_json(self.out / "summary.json", summary)
+        return summary
+
+    def _finish(self, tx: Triaxial, good: bool) -> dict:
+        out, summary, sim = self.out, self.state["summary"], tx.sim
         results.write_csv(out / "history.csv", COLUMNS, tx.history.rows)
-        report.write_vtk(out / "final.vtk", sim)
-        summary["plots"] = report.plot_history(out, tx.history.rows, tx.drained, lab_curves)
-        if lab_curves is not None:
-            summary["lab"] = {"file": str(lab), "rms": report.lab_rms(tx.history.rows, lab_curves)}
-        summary["final_local_porosity"] = measure.local_porosity(sim)
-        summary.update(_outcome(tx, sim, steps0, time.perf_counter() - t0))
+        if good:
+            report.write_vtk(out / "final.vtk", sim)
+            summary["final_local_porosity"] = measure.local_porosity(sim)
+        summary["plots"] = report.plot_history(out, tx.history.rows, tx.drained, self.lab_curves)
+        if self.lab_curves is not None:
+            summary["lab"] = {"file": self.run["lab"], "rms": report.lab_rms(tx.history.rows, self.lab_curves)}
+        summary["threading_layer"] = _threading_layer()
+        summary["max_kinetic_ratio"] = tx.kinetic_ratio_max
+        summary["checkpoints"] = self.state["checkpoints"]
+        summary["resumes"] = self.state["resumes"]
+        seconds = self.state["elapsed_s"] + time.perf_counter() - self.t0
+        summary.update(_outcome(tx, sim, self.state["steps0"], seconds))
         results.write_json(out / "summary.json", summary)  # last: its presence means the folder is final
-    return summary
+        return summary
+
+
+def _threading_layer() -> str:
+    try:
+        return numba.threading_layer()
+    except ValueError:  # no parallel kernel has run in this process
+        return "none"
 
 
 def _outcome(tx, sim, steps0, seconds) -> dict:

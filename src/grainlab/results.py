@@ -85,9 +85,9 @@ def read_csv_rows(path, label: str) -> list[dict]:
         raise ValueError(f"{label} {str(path)!r}: not a readable CSV file ({e})") from None
 
 
-def _checksum(arrays: dict) -> str:
+def _checksum(arrays: dict, names) -> str:
     h = hashlib.sha256()
-    for name in SAMPLE_ARRAYS:
+    for name in names:
         a = np.ascontiguousarray(arrays[name])
         h.update(name.encode())
         h.update(str(a.dtype).encode() + str(a.shape).encode())
@@ -95,31 +95,53 @@ def _checksum(arrays: dict) -> str:
     return h.hexdigest()
 
 
+def save_npz(path, fmt: str, version: int, arrays: dict, meta: dict, compress: bool = True) -> None:
+    """An NPZ file of ``arrays`` (plain dtypes only) behind a JSON header: format tag, version, the array
+    names and their SHA-256 checksum, and ``meta``; written atomically."""
+    names = list(arrays)
+    header = {"format": fmt, "version": version, "arrays": names, "checksum": _checksum(arrays, names),
+              "meta": meta}
+    buf = io.BytesIO()
+    (np.savez_compressed if compress else np.savez)(buf, header=np.array(json.dumps(_clean(header))), **arrays)
+    write_atomic(path, buf.getvalue())
+
+
+def load_npz(path, fmt: str, version: int, label: str, names=None) -> tuple[dict, dict]:
+    """Read a file written by :func:`save_npz` (``names``: the arrays of files that predate the name
+    list); ``ValueError`` starting with ``label 'path':`` if it is missing, unreadable, foreign, of
+    another version or corrupted. Never unpickles."""
+    path = Path(path)
+    where = f"{label} {str(path)!r}"
+    if not path.is_file():
+        raise ValueError(f"{where}: no such file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(str(z["header"]))
+            tag = header.get("format") if isinstance(header, dict) else None
+            if tag != fmt:
+                raise ValueError(f"{where}: not a grainlab {label} (format tag "
+                                 f"{'missing' if tag is None else repr(tag)})")
+            names = header.get("arrays", names)
+            arrays = {k: z[k] for k in names}
+    except ValueError as e:
+        if str(e).startswith(where):
+            raise
+        raise ValueError(f"{where}: not a readable grainlab {label} ({type(e).__name__}: {e})") from None
+    except (OSError, KeyError, TypeError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as e:
+        raise ValueError(f"{where}: not a readable grainlab {label} ({type(e).__name__}: {e})") from None
+    if header.get("version") != version:
+        raise ValueError(f"{where}: format version {header.get('version')!r}, this grainlab reads version {version}")
+    if header.get("checksum") != _checksum(arrays, names):
+        raise ValueError(f"{where}: checksum mismatch, the file is corrupted")
+    return arrays, header.get("meta", {})
+
+
 def save_sample(path, arrays: dict, meta: dict) -> None:
     """Save a sample: ``arrays`` holds :data:`SAMPLE_ARRAYS` (SI units), ``meta`` JSON-able metadata."""
-    arrays = {k: np.asarray(arrays[k], dtype=np.float64) for k in SAMPLE_ARRAYS}
-    header = {"format": SAMPLE_FORMAT, "version": SAMPLE_VERSION, "checksum": _checksum(arrays), "meta": meta}
-    buf = io.BytesIO()
-    np.savez_compressed(buf, header=np.array(json.dumps(_clean(header))), **arrays)
-    write_atomic(path, buf.getvalue())
+    save_npz(path, SAMPLE_FORMAT, SAMPLE_VERSION, {k: np.asarray(arrays[k], dtype=np.float64) for k in SAMPLE_ARRAYS},
+             meta)
 
 
 def load_sample(path) -> tuple[dict, dict]:
     """Read a sample written by :func:`save_sample`; ``ValueError`` naming the file on any problem."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"sample {str(path)!r}: no such file")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            header = json.loads(str(z["header"]))
-            arrays = {k: z[k] for k in SAMPLE_ARRAYS}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as e:
-        raise ValueError(f"sample {str(path)!r}: not a readable grainlab sample ({type(e).__name__}: {e})") from None
-    if not isinstance(header, dict) or header.get("format") != SAMPLE_FORMAT:
-        raise ValueError(f"sample {str(path)!r}: not a grainlab sample (format tag missing)")
-    if header.get("version") != SAMPLE_VERSION:
-        raise ValueError(f"sample {str(path)!r}: format version {header.get('version')!r}, this grainlab reads "
-                         f"version {SAMPLE_VERSION}")
-    if header.get("checksum") != _checksum(arrays):
-        raise ValueError(f"sample {str(path)!r}: checksum mismatch, the file is corrupted")
-    return arrays, header.get("meta", {})
+    return load_npz(path, SAMPLE_FORMAT, SAMPLE_VERSION, "sample", names=SAMPLE_ARRAYS)

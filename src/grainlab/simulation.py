@@ -205,7 +205,7 @@ class Simulation:
             self._needs_rebuild = True
         elif w.n and np.any(w.vel):
             shift = np.abs(np.einsum("ij,ij->i", w.point - self._ref_wall, w.normal)).max()
-            self._needs_wall_rebuild = shift > 0.5 * self.skin  # done at the start of the next step, so
+            self._needs_wall_rebuild = bool(shift > 0.5 * self.skin)  # done at the start of the next step, so
             # that the outputs of this one stay readable by the measurements
 
     def run(self, steps: int, callback=None, every: int = 1) -> None:

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import measure
 from .servo import StressServo
-from .simulation import Simulation
+from .simulation import Simulation, SimulationError
 from .validate import check_number
 
 PATHS = ("drained-compression", "drained-extension", "undrained-compression", "undrained-extension")
@@ -51,11 +51,17 @@ class Triaxial:
     inertial_number: target I; sets the axial strain rate from d50, the grain density and p0
     density        : grain density ρ, kg/m³
     record_every   : axial strain between two recorded rows
+    kinetic_limit  : the run stops (runaway kinetic energy) when the kinetic energy exceeds this multiple of
+                     the elastic energy stored in the contacts at the start of the test; checked every
+                     :data:`CHECK_EVERY` steps. Measured peaks: 2.6e-4 at I = 1e-4 and 7e-3 at I = 1e-3
+                     (300 spheres, drained, 100 kPa), so 1 only stops a run that has blown up.
     """
+
+    CHECK_EVERY = 100
 
     def __init__(self, sim: Simulation, path: str, sigma3: float, inertial_number: float = 1e-4,
                  density: float = 2650.0, record_every: float = 1e-3, servo_gain: float = 0.5,
-                 servo_integral: float = 0.01):
+                 servo_integral: float = 0.01, kinetic_limit: float = 1.0):
         if path not in PATHS:
             raise ValueError(f"path = {path!r}: must be one of {', '.join(PATHS)}")
         self.sim = sim
@@ -66,6 +72,8 @@ class Triaxial:
         self.inertial_number = check_number("inertial_number", inertial_number, 0.0, 1.0, lo_open=True)
         self.density = check_number("density", density, 0.0, None, lo_open=True)
         self.record_every = check_number("record_every", record_every, 0.0, None, lo_open=True)
+        self.kinetic_limit = check_number("kinetic_limit", kinetic_limit, 0.0, None, lo_open=True)
+        self.next_record = self.record_every
         w = sim.walls
         self.ext0 = measure.box_extent(w).copy()
         self.volume0 = float(np.prod(self.ext0))
@@ -75,6 +83,8 @@ class Triaxial:
             raise ValueError("sample: the walls carry no stress; prepare (consolidate) the sample first")
         self.d50 = float(np.median(2.0 * sim.particles.radius))
         self.strain_rate = self.inertial_number / (self.d50 * math.sqrt(self.density / self.p0))
+        self.energy_ref = measure.elastic_energy(sim)
+        self.kinetic_ratio_max = 0.0
         self.history = History()
         self.servo = None
         if self.drained:
@@ -129,23 +139,43 @@ class Triaxial:
         self.history.rows.append(row)
         return row
 
-    def run(self, axial_strain: float, callback=None) -> History:
-        """Load until |ε_a| reaches ``axial_strain`` (> 0 in compression, < 0 in extension)."""
+    def _check_kinetic(self) -> None:
+        p = self.sim.particles
+        ratio = measure.kinetic_energy(p) / self.energy_ref
+        self.kinetic_ratio_max = max(self.kinetic_ratio_max, ratio)
+        if not ratio <= self.kinetic_limit:
+            b = int(np.argmax((p.vel**2).sum(axis=1)))
+            cause = (f"runaway kinetic energy: {ratio:.3g} × the elastic energy stored at the start "
+                     f"(limit kinetic_limit = {self.kinetic_limit:g}); the test is no longer quasi-static: "
+                     "the loading is too fast, the time step too large, or the sample has collapsed")
+            raise SimulationError(f"step {self.sim.step_count}: {cause} (fastest body {int(p.id[b])})",
+                                  self.sim.step_count, (int(p.id[b]),), cause)
+
+    def run(self, axial_strain: float, callback=None, on_check=None) -> History:
+        """Load until |ε_a| reaches ``axial_strain`` (> 0 in compression, < 0 in extension).
+
+        ``callback(self, row)`` follows each recorded row; every :data:`CHECK_EVERY` steps (counted by
+        the simulation's step number, so that the checks fall on the same steps in a resumed run) the
+        kinetic energy is checked and ``on_check(self)`` is called, at a point where the loop can be
+        stopped and later resumed exactly."""
         target = check_number("axial_strain", axial_strain, None, None)
         if target == 0.0 or math.copysign(1.0, target) != self.sign:
             want = "> 0 (compression shortens)" if self.sign > 0 else "< 0 (extension lengthens)"
             raise ValueError(f"axial_strain = {axial_strain!r}: must be {want} for path {self.path!r}")
         if not self.history.rows:
             self.record()
-        next_record = self.record_every
         while abs(self.axial_strain()) < abs(target):
             self._drive()
             self.sim.step()
-            if abs(self.axial_strain()) >= next_record:
+            if abs(self.axial_strain()) >= self.next_record:
                 row = self.record()
-                next_record += self.record_every
+                self.next_record += self.record_every
                 if callback is not None:
                     callback(self, row)
+            if self.sim.step_count % self.CHECK_EVERY == 0:
+                self._check_kinetic()
+                if on_check is not None:
+                    on_check(self)
         for k in ("z-", "z+") + LATERAL:
             self.sim.walls.vel[self.sim.walls.index(k)] = 0.0
         return self.history

@@ -1,0 +1,152 @@
+"""Checkpoints: complete state, exact continuation, safe files, crash-safe writes, runaway detection."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from conftest import compacted
+from grainlab import checkpoint, measure, results
+from grainlab.simulation import SimulationError
+from grainlab.triaxial import Triaxial
+
+
+@pytest.fixture(scope="module")
+def base():
+    return compacted(250, 5, 0.2, 100e3)
+
+
+def _tx(base, path):
+    return Triaxial(copy.deepcopy(base), path, 100e3, inertial_number=1e-3, record_every=5e-4)
+
+
+def _parts(tx):
+    sim = tx.sim
+    out = {"sim": sim, "particles": sim.particles, "walls": sim.walls, "contacts": sim.contacts, "law": sim.law,
+           "triaxial": tx}
+    if tx.servo is not None:
+        out["servo"] = tx.servo
+    return out
+
+
+def _assert_same_state(a, b):
+    """Every attribute of every part equal: value, type and (arrays) dtype and shape."""
+    links = checkpoint._LINKS
+    for name, pa in _parts(a).items():
+        pb = _parts(b)[name]
+        skip = links.get(type(pa).__name__, ())
+        va = {k: v for k, v in vars(pa).items() if k not in skip}
+        vb = {k: v for k, v in vars(pb).items() if k not in skip}
+        assert va.keys() == vb.keys(), name
+        for k, x in va.items():
+            y = vb[k]
+            if isinstance(x, np.ndarray):
+                assert x.dtype == y.dtype and x.shape == y.shape, (name, k)
+                np.testing.assert_array_equal(x, y, err_msg=f"{name}.{k}")
+            else:
+                assert x == y and type(x) is type(y) or (isinstance(x, float) and np.isnan(x) and np.isnan(y)), \
+                    (name, k, x, y)
+    assert np.array_equal(np.array(a.history.rows), np.array(b.history.rows), equal_nan=True)
+
+
+@pytest.mark.parametrize("path,strain", [("drained-compression", 0.004), ("undrained-extension", -0.004)])
+def test_a_run_restored_mid_test_continues_bit_for_bit(base, path, strain, tmp_path):
+    """Checkpoint at step k inside the loading loop, read the file back, continue both: the rows of the
+    original and the restored run are equal to the last bit, and so is the whole state at the end."""
+    a = _tx(base, path)
+    k = a.sim.step_count + 700
+
+    def save_at_k(tx):
+        if tx.sim.step_count == k:
+            checkpoint.write(tmp_path, tx, {"peak": 1.5, "note": "x"})
+
+    a.run(strain, on_check=save_at_k)
+    b, driver = checkpoint.read(tmp_path / checkpoint.NAME)
+    assert driver == {"peak": 1.5, "note": "x"}
+    assert b.sim.step_count == k and 1 < len(b.history) < len(a.history)
+    b.run(strain)
+    _assert_same_state(a, b)
+
+
+def test_restore_reproduces_every_attribute(base, tmp_path):
+    tx = _tx(base, "drained-compression")
+    tx.run(0.001)
+    checkpoint.write(tmp_path, tx, {})
+    _assert_same_state(tx, checkpoint.read(tmp_path / checkpoint.NAME)[0])
+
+
+def test_an_attribute_without_a_stored_form_is_refused(base, tmp_path):
+    tx = _tx(base, "drained-compression")
+    tx.sim.extra = object()  # a future attribute nobody taught the checkpoint about
+    with pytest.raises(TypeError, match=r"Simulation.extra of type object has no stored form"):
+        checkpoint.write(tmp_path, tx, {})
+
+
+def test_a_crash_while_writing_keeps_the_last_checkpoint(base, tmp_path, monkeypatch):
+    tx = _tx(base, "drained-compression")
+    checkpoint.write(tmp_path, tx, {"n": 1})
+    tx.run(0.001)
+
+    def crash(path, data):  # the process dies half-way through the new file
+        with open(path, "wb") as f:
+            f.write(data[: len(data) // 2])
+        raise OSError("disk full")
+
+    monkeypatch.setattr(results, "write_atomic", crash)
+    with pytest.raises(OSError):
+        checkpoint.write(tmp_path, tx, {"n": 2})
+    monkeypatch.undo()
+    restored, driver, path = checkpoint.read_latest(tmp_path)
+    assert driver == {"n": 1} and path.name == checkpoint.NAME and len(restored.history) == 0
+
+    # killed between the two renames: only the previous checkpoint carries a name
+    checkpoint.write(tmp_path, tx, {"n": 2})
+    (tmp_path / checkpoint.NAME).unlink()
+    restored, driver, path = checkpoint.read_latest(tmp_path)
+    assert driver == {"n": 1} and path.name == checkpoint.PREVIOUS
+
+
+def test_damaged_foreign_and_pickled_checkpoints_are_refused_clearly(base, tmp_path):
+    tx = _tx(base, "drained-compression")
+    checkpoint.write(tmp_path, tx, {"n": 1})
+    checkpoint.write(tmp_path, tx, {"n": 2})
+    last, prev = tmp_path / checkpoint.NAME, tmp_path / checkpoint.PREVIOUS
+    blob = last.read_bytes()
+    last.write_bytes(blob[: len(blob) // 3])  # truncated: fall back to the previous one
+    assert checkpoint.read_latest(tmp_path)[1] == {"n": 1}
+    with pytest.raises(ValueError, match=r"checkpoint '.*checkpoint.npz': not a readable grainlab checkpoint"):
+        checkpoint.read(last)
+
+    results.save_sample(last, {"pos": np.zeros((1, 3)), "radius": np.ones(1), "density": np.ones(1),
+                               "wall_point": np.zeros((6, 3)), "wall_normal": np.zeros((6, 3))}, {})
+    with pytest.raises(ValueError, match=r"not a grainlab checkpoint \(format tag 'grainlab-sample'\)"):
+        checkpoint.read(last)
+
+    np.savez(last, header=np.array("{}"), payload=np.array([object()], dtype=object))  # would need unpickling
+    with pytest.raises(ValueError, match=r"not a readable grainlab checkpoint|format tag missing"):
+        checkpoint.read(last)
+    with np.load(prev, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    data["particles.pos"] = data["particles.pos"] + 1e-9  # altered after writing
+    np.savez(prev, **data)
+    with pytest.raises(ValueError, match=r"checksum mismatch"):
+        checkpoint.read(prev)
+    with pytest.raises(ValueError, match=r"checkpoint.npz'.*; checkpoint .*checkpoint-previous.npz': checksum"):
+        checkpoint.read_latest(tmp_path)  # neither is usable: both problems named
+
+
+def test_runaway_kinetic_energy_stops_the_test_with_a_diagnosis(base):
+    tx = _tx(base, "drained-compression")
+    p = tx.sim.particles
+    rng = np.random.default_rng(0)
+    tx.sim.damping = 0.0  # nothing dissipates the energy given below: a run that has blown up
+    p.vel[:] = rng.normal(size=p.vel.shape)
+    p.omega[:] = 0.0
+    p.vel *= np.sqrt(100.0 * tx.energy_ref / measure.kinetic_energy(p))
+    assert measure.kinetic_energy(p) == pytest.approx(100.0 * tx.energy_ref)  # 100 × the stored elastic energy
+    start = tx.sim.step_count
+    with pytest.raises(SimulationError, match=r"runaway kinetic energy: [0-9.]+ × the elastic energy") as e:
+        tx.run(0.01)
+    assert e.value.step - start <= Triaxial.CHECK_EVERY and len(e.value.bodies) == 1
+    with pytest.raises(ValueError, match=r"kinetic_limit = 0.0"):
+        Triaxial(copy.deepcopy(base), "drained-compression", 100e3, kinetic_limit=0.0)

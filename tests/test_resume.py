@@ -1,0 +1,166 @@
+"""Runs that survive (issue 4): SIGKILL then resume, SIGTERM, determinism, failing cleanly."""
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from grainlab import checkpoint, config, experiments
+from grainlab.triaxial import Triaxial
+
+SMALL = {"n": 300, "porosity": 0.45, "p0": 100e3, "seed": 2}
+# I = 1e-3 (tests only, 10× the quasi-static default) to 3 % strain: about 14 000 steps, 61 rows, 3 s
+RUN = ["--n", "300", "--porosity", "0.45", "--p0", "100e3", "--seed", "2", "--inertial-number", "1e-3",
+       "--axial-strain", "0.03", "--record-every", "5e-4", "--checkpoint-every", "0.2"]
+
+
+def _cmd(*args):
+    return [sys.executable, "-m", "grainlab", *args]
+
+
+def _cli(*args, **kw):
+    return subprocess.run(_cmd(*args), capture_output=True, text=True, timeout=600, **kw)
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    path = tmp_path_factory.mktemp("resume") / "s.npz"
+    experiments.save_prepared(config.resolve(overrides=SMALL), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def reference(sample, tmp_path_factory):
+    """An uninterrupted run (2 threads)."""
+    out = tmp_path_factory.mktemp("ref") / "run"
+    r = _cli("triaxial", *RUN, "--sample", str(sample), "--threads", "2", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def _wait_rows(out, rows, proc, limit=300):
+    deadline = time.time() + limit
+    while True:
+        assert proc.poll() is None, "the run ended before it could be stopped"
+        assert time.time() < deadline
+        h = out / "history.csv"
+        if h.exists() and len(h.read_text().splitlines()) - 1 >= rows:
+            return
+        time.sleep(0.05)
+
+
+def test_same_inputs_give_bit_identical_results_and_thread_count_does_not_matter(sample, reference, tmp_path):
+    for threads in ("2", "1"):
+        out = tmp_path / f"t{threads}"
+        r = _cli("triaxial", *RUN, "--sample", str(sample), "--threads", threads, "--out", str(out))
+        assert r.returncode == 0, r.stderr
+        assert (out / "history.csv").read_bytes() == (reference / "history.csv").read_bytes()
+        a, b = (json.loads((d / "summary.json").read_text()) for d in (out, reference))
+        assert a["steps"] == b["steps"] and a["peak"] == b["peak"] and a["final"] == b["final"]
+        assert a["environment"]["threads"] == int(threads)
+    run = json.loads((reference / "run.json").read_text())  # what a rerun needs
+    assert run["config"]["seed"] == 2 and run["sample"]["sha256"]
+    assert {"grainlab", "python", "numpy", "numba", "threads"} <= set(run["environment"])
+    assert config.resolve(config=str(reference / "config.toml")) == run["config"]
+
+
+def test_sigkill_mid_test_then_resume_gives_the_uninterrupted_history(sample, reference, tmp_path):
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(_cmd("triaxial", *RUN, "--sample", str(sample), "--threads", "2", "--out", str(out)),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait_rows(out, 20, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    assert not (out / "summary.json").exists()  # killed: the folder does not look finished
+    tx, state, _ = checkpoint.read_latest(out)
+    assert len(tx.history) >= 2  # the run resumes from a checkpoint taken during the loading
+    r = _cli("resume", str(out))
+    assert r.returncode == 0, r.stderr
+    assert (out / "history.csv").read_bytes() == (reference / "history.csv").read_bytes()
+    summary = json.loads((out / "summary.json").read_text())
+    ref = json.loads((reference / "summary.json").read_text())
+    assert summary["status"] == "complete" and summary["steps"] == ref["steps"] and summary["final"] == ref["final"]
+    assert summary["resumes"][0]["from_step"] == tx.sim.step_count
+    r = _cli("resume", str(out))
+    assert r.returncode == 2 and "already complete; nothing to resume" in r.stderr
+
+
+def test_sigterm_checkpoints_and_stops_then_resumes(sample, reference, tmp_path):
+    out = tmp_path / "term"
+    proc = subprocess.Popen(_cmd("triaxial", *RUN, "--checkpoint-every", "1000", "--sample", str(sample),
+                                 "--out", str(out)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_rows(out, 5, proc)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["signal"] == "SIGTERM"
+    assert f"grainlab resume {out}" in summary["reason"]
+    tx, _, _ = checkpoint.read_latest(out)
+    assert len(tx.history) == summary["rows"] == summary["last_checkpoint"]["rows"] >= 5  # saved at the stop
+    r = _cli("resume", str(out), "--threads", "1")
+    assert r.returncode == 0, r.stderr
+    assert (out / "history.csv").read_bytes() == (reference / "history.csv").read_bytes()
+
+
+def test_resume_without_a_checkpoint_starts_again_from_the_recorded_inputs(sample, reference, tmp_path):
+    out = tmp_path / "early"
+    shutil.copytree(reference, out)
+    for name in ("summary.json", "history.csv", checkpoint.NAME, checkpoint.PREVIOUS):
+        (out / name).unlink()  # as if killed before the first checkpoint
+    r = _cli("resume", str(out))
+    assert r.returncode == 0, r.stderr
+    assert (out / "history.csv").read_bytes() == (reference / "history.csv").read_bytes()
+
+
+def test_a_failure_during_loading_keeps_the_last_checkpoint_and_the_rows(sample, tmp_path, monkeypatch):
+    """Energy is injected at one step (a blow-up): the run stops with a diagnosis, the rows recorded so far
+    and the last checkpoint, taken before the failure, stay; resuming is refused."""
+    drive = Triaxial._drive
+    hit = {}
+
+    def sabotage(tx):
+        drive(tx)
+        if len(tx.history) == 4 and not hit:
+            hit["step"] = tx.sim.step_count
+            tx.sim.damping = 0.0
+            tx.sim.particles.vel[:] = np.random.default_rng(0).normal(size=tx.sim.particles.vel.shape)
+
+    monkeypatch.setattr(Triaxial, "_drive", sabotage)
+    cfg = {**SMALL, "inertial_number": 1e-3, "axial_strain": 0.01, "record_every": 5e-4, "checkpoint_every": 1e-9}
+    out = tmp_path / "fail"
+    summary = experiments.run_triaxial(cfg, out, sample=sample, progress=False)
+    assert summary["status"] == "failed"
+    assert "runaway kinetic energy" in summary["reason"]
+    assert summary["rows"] == 4 == len((out / "history.csv").read_text().splitlines()) - 1
+    tx, _, _ = checkpoint.read_latest(out)
+    assert tx.sim.step_count <= hit["step"] and np.isfinite(tx.sim.particles.vel).all()
+    assert summary["last_checkpoint"]["step"] == tx.sim.step_count
+    with pytest.raises(ValueError, match=r"failed \(step .*resuming would repeat the failure"):
+        experiments.resume(out)
+
+
+def test_a_failure_before_the_loading_is_reported_in_the_summary(sample, tmp_path):
+    out = tmp_path / "soft"
+    r = _cli("triaxial", *RUN, "--sample", str(sample), "--emod", "1e4", "--out", str(out))  # far too soft for p0
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["reason"].startswith("before the loading: step ")
+    assert "overlap" in summary["reason"] and summary["rows"] == 0
+
+
+def test_the_python_api_validates_with_the_same_schema(tmp_path):
+    with pytest.raises(ValueError, match=r"unknown parameter 'porosty' \(python\); did you mean 'porosity'\?"):
+        experiments.run_triaxial({"porosty": 0.4}, tmp_path / "x")
+    with pytest.raises(ValueError, match=r"p0 \(python\) = -1.0: must be in \(0, inf\) Pa"):
+        experiments.save_prepared({"p0": -1.0}, tmp_path / "s.npz")
+    with pytest.raises(ValueError, match=r"checkpoint_every \(python\) = 0.0: must be in \(0, inf\) s"):
+        experiments.run_triaxial({"checkpoint_every": 0.0}, tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+    cfg = config.resolve(overrides={"n": 500})
+    assert config.complete(cfg) == cfg
