@@ -21,3 +21,4 @@ else
   echo "yade not installed: peer runs skipped" >&2
 fi
 python benchmarks/compare.py "$out"
+python benchmarks/checkpoint_bench.py > "$out/checkpoint.jsonl"

@@ -5,6 +5,7 @@ import copy
 import numpy as np
 import pytest
 
+import grainlab as gl
 from conftest import compacted
 from grainlab import checkpoint, measure, results
 from grainlab.simulation import SimulationError
@@ -150,3 +151,22 @@ def test_runaway_kinetic_energy_stops_the_test_with_a_diagnosis(base):
     assert e.value.step - start <= Triaxial.CHECK_EVERY and len(e.value.bodies) == 1
     with pytest.raises(ValueError, match=r"kinetic_limit = 0.0"):
         Triaxial(copy.deepcopy(base), "drained-compression", 100e3, kinetic_limit=0.0)
+
+
+def test_a_tuning_store_replays_finished_compactions_exactly(tmp_path):
+    from grainlab import packing, preparation
+
+    radius = packing.uniform_radii(150, 1e-3, 1.7, np.random.default_rng(1))
+    args = (radius, 0.46, 100e3, gl.ContactLaw())
+    key = {"what": "this test", "seed": 4}
+    first, prep1 = preparation.prepare_isotropic(*args, seed=4, store=checkpoint.TuningStore(tmp_path / "t.npz", key))
+    assert checkpoint.TuningStore(tmp_path / "t.npz", {**key, "seed": 5}).tries == {}  # other inputs: not used
+    store = checkpoint.TuningStore(tmp_path / "t.npz", key)
+    assert len(store.tries) == len(prep1.tries) >= 2 and store.damaged is None
+    again, prep2 = preparation.prepare_isotropic(*args, seed=4, store=store)
+    assert store.replayed == len(prep1.tries) and prep2.tries == prep1.tries  # nothing recomputed
+    np.testing.assert_array_equal(again.particles.pos, first.particles.pos)
+    np.testing.assert_array_equal(again.contacts.fs, first.contacts.fs)
+    (tmp_path / "t.npz").write_bytes(b"damaged")
+    store = checkpoint.TuningStore(tmp_path / "t.npz", key)
+    assert "not a readable grainlab checkpoint" in store.damaged and not store.tries  # redone from the seed

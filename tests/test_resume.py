@@ -164,3 +164,51 @@ def test_the_python_api_validates_with_the_same_schema(tmp_path):
     assert not (tmp_path / "x").exists()
     cfg = config.resolve(overrides={"n": 500})
     assert config.complete(cfg) == cfg
+
+
+def test_sigkill_during_the_preparation_replays_the_finished_compactions(tmp_path):
+    """No --sample: the run prepares its own. Killed after the first compaction of the friction tuning,
+    the resumed run replays it from preparation.npz and ends with the uninterrupted history."""
+    args = ["--n", "300", "--porosity", "0.47", "--p0", "100e3", "--seed", "3", "--inertial-number", "1e-3",
+            "--axial-strain", "0.002", "--record-every", "5e-4"]
+    ref, out = tmp_path / "ref", tmp_path / "killed"
+    assert _cli("triaxial", *args, "--out", str(ref)).returncode == 0
+    proc = subprocess.Popen(_cmd("triaxial", *args, "--out", str(out)), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not (out / experiments.PREPARATION).exists():
+        assert proc.poll() is None and time.time() < deadline
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    assert not (out / checkpoint.NAME).exists()
+    r = _cli("resume", str(out))
+    assert r.returncode == 0, r.stderr
+    assert (out / "history.csv").read_bytes() == (ref / "history.csv").read_bytes()
+    a, b = (json.loads((d / "summary.json").read_text())["preparation"] for d in (out, ref))
+    assert a["replayed"] >= 1 and b["replayed"] == 0 and a["compactions"] == b["compactions"] >= 2
+    assert a["mu_compaction"] == b["mu_compaction"]
+    assert not (out / experiments.PREPARATION).exists()  # superseded by the loading checkpoint
+
+
+def test_a_killed_prepare_replays_its_finished_compactions_when_run_again(tmp_path):
+    args = ["prepare", "--n", "300", "--porosity", "0.47", "--p0", "100e3", "--seed", "3"]
+    ref, out = tmp_path / "ref.npz", tmp_path / "s.npz"
+    assert _cli(*args, "--out", str(ref)).returncode == 0
+    proc = subprocess.Popen(_cmd(*args, "--out", str(out)), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    store = tmp_path / ".s.npz.preparation.npz"
+    deadline = time.time() + 300
+    while not store.exists():
+        assert proc.poll() is None and time.time() < deadline
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    assert not out.exists()
+    assert _cli(*args, "--out", str(out)).returncode == 0
+    from grainlab import results
+
+    (a, meta_a), (b, meta_b) = results.load_sample(out), results.load_sample(ref)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    assert meta_a["replayed_compactions"] >= 1 and meta_b["replayed_compactions"] == 0
+    assert not store.exists()

@@ -17,6 +17,7 @@ and the new one takes its name, so a crash at any moment leaves at least one com
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -70,33 +71,44 @@ def _restore(cls, prefix: str, arrays: dict, floats: dict, plain: dict):
     return obj
 
 
-def snapshot(tx: Triaxial, driver: dict) -> tuple[dict, dict]:
-    """Arrays and JSON metadata of a triaxial run between two steps."""
-    sim = tx.sim
+def _sim_parts(sim: Simulation) -> list:
+    return [(sim, "sim"), (sim.particles, "particles"), (sim.walls, "walls"), (sim.contacts, "contacts"),
+            (sim.law, "law")]
+
+
+def snapshot(run, driver: dict) -> tuple[dict, dict]:
+    """Arrays and JSON metadata of ``run`` between two steps: a :class:`Triaxial` test (with its
+    simulation) or a bare :class:`Simulation` (a preparation)."""
+    tx = run if isinstance(run, Triaxial) else None
+    sim = run.sim if tx is not None else run
+    parts = _sim_parts(sim)
+    if tx is not None:
+        parts.append((tx, "triaxial"))
+        if tx.servo is not None:
+            parts.append((tx.servo, "servo"))
     arrays, floats, plain = {}, {}, {}
-    parts = [(sim, "sim"), (sim.particles, "particles"), (sim.walls, "walls"), (sim.contacts, "contacts"),
-             (sim.law, "law"), (tx, "triaxial")]
-    if tx.servo is not None:
-        parts.append((tx.servo, "servo"))
     for obj, prefix in parts:
         _capture(obj, prefix, arrays, floats, plain)
-    arrays["history"] = np.array(tx.history.rows, dtype=np.float64).reshape(-1, len(COLUMNS))
+    if tx is not None:
+        arrays["history"] = np.array(tx.history.rows, dtype=np.float64).reshape(-1, len(COLUMNS))
     arrays["floats"] = np.array(list(floats.values()), dtype=np.float64)
-    meta = {"float_names": list(floats), "plain": plain, "driver": driver, "step": sim.step_count,
-            "servo": tx.servo is not None}
+    meta = {"kind": "simulation" if tx is None else "triaxial", "float_names": list(floats), "plain": plain,
+            "driver": driver, "step": sim.step_count, "servo": tx is not None and tx.servo is not None}
     return arrays, meta
 
 
-def restore(arrays: dict, meta: dict) -> tuple[Triaxial, dict]:
-    """The triaxial run (with its simulation) and the driver state of a snapshot."""
+def restore(arrays: dict, meta: dict):
+    """The run of a snapshot (a :class:`Triaxial` with its simulation, or a :class:`Simulation`) and the
+    driver state."""
     floats = dict(zip(meta["float_names"], arrays["floats"].tolist()))
-    plain = meta["plain"]
-    args = (arrays, floats, plain)
+    args = (arrays, floats, meta["plain"])
     sim = _restore(Simulation, "sim", *args)
     sim.particles = _restore(Particles, "particles", *args)
     sim.walls = _restore(Walls, "walls", *args)
     sim.contacts = _restore(ContactStore, "contacts", *args)
     sim._law = _restore(ContactLaw, "law", *args)
+    if meta["kind"] == "simulation":
+        return sim, meta["driver"]
     tx = _restore(Triaxial, "triaxial", *args)
     tx.sim = sim
     tx.history = History([tuple(r) for r in arrays["history"].tolist()])
@@ -107,7 +119,7 @@ def restore(arrays: dict, meta: dict) -> tuple[Triaxial, dict]:
     return tx, meta["driver"]
 
 
-def write(folder, tx: Triaxial, driver: dict) -> Path:
+def write(folder, tx, driver: dict) -> Path:
     """Checkpoint the run into ``folder``; the previous checkpoint is kept until the new one is complete."""
     folder = Path(folder)
     arrays, meta = snapshot(tx, driver)
@@ -120,9 +132,12 @@ def write(folder, tx: Triaxial, driver: dict) -> Path:
     return last
 
 
-def read(path) -> tuple[Triaxial, dict]:
-    """Restore the run stored in one checkpoint file; ``ValueError`` naming the file if it is unusable."""
+def read(path, kind: str = "triaxial"):
+    """Restore the run (of ``kind``, triaxial or simulation) stored in one checkpoint file, and its driver
+    state; ``ValueError`` naming the file if it is unusable."""
     arrays, meta = results.load_npz(path, FORMAT, VERSION, "checkpoint")
+    if meta.get("kind") != kind:
+        raise ValueError(f"checkpoint {str(path)!r}: holds a {meta.get('kind')!r} state, not a {kind!r} one")
     try:
         return restore(arrays, meta)
     except (KeyError, TypeError, ValueError) as e:
@@ -144,3 +159,42 @@ def read_latest(folder) -> tuple[Triaxial, dict, Path] | None:
     if errors:
         raise ValueError("; ".join(errors))
     return None
+
+
+class TuningStore:
+    """The compactions a preparation has finished (:func:`grainlab.preparation._tune`), kept in a file
+    so that a later attempt with the same inputs replays them instead of redoing them: the friction
+    knob, the porosity and the steps of each, and the state of the best one so far. ``key`` (the
+    resolved config) must match for a file to be used. Rewritten atomically after each compaction; a
+    damaged or foreign file only means the compactions are redone (they are seeded)."""
+
+    def __init__(self, path, key: dict):
+        self.path = Path(path)
+        self.key = json.loads(json.dumps(key))  # as it reads back from the file
+        self.tries, self.best, self.damaged, self.replayed = {}, None, None, 0
+        if self.path.exists():
+            try:
+                sim, driver = read(self.path, kind="simulation")
+                if driver["key"] != self.key:
+                    raise ValueError(f"checkpoint {str(self.path)!r}: made with other inputs")
+                self.tries = {float(t): tuple(v) for t, v in driver["tries"]}
+                self.best = (float(driver["best"]), sim)
+            except (ValueError, KeyError, TypeError) as e:
+                self.damaged = str(e)
+
+    def get(self, t: float):
+        """(simulation or None, porosity, steps) of a finished compaction at knob ``t``, or None."""
+        if t not in self.tries:
+            return None
+        self.replayed += 1
+        sim = self.best[1] if self.best is not None and self.best[0] == t else None
+        return (sim, *self.tries[t])
+
+    def put(self, t: float, sim: Simulation, porosity: float, steps: int, best: float) -> None:
+        """Record a finished compaction; ``best`` is the knob of the best one so far (whose state is stored)."""
+        self.tries[t] = (porosity, steps)
+        if best == t:
+            self.best = (t, sim)
+        driver = {"key": self.key, "tries": [[k, list(v)] for k, v in self.tries.items()], "best": self.best[0]}
+        arrays, meta = snapshot(self.best[1], driver)
+        results.save_npz(self.path, FORMAT, VERSION, arrays, meta, compress=False)

@@ -208,6 +208,10 @@ def main(argv=None) -> int:
     except (SimulationError, RuntimeError) as e:  # a run that diverged or did not converge: diagnosis, no traceback
         sys.stderr.write(f"grainlab: failed: {e}\n")
         return 1
+    except OSError as e:  # the disk, not the input (a full disk, a folder removed during the run)
+        where = f" ({e.filename})" if e.filename else ""
+        sys.stderr.write(f"grainlab: failed: {e.strerror or e}{where}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write("grainlab: interrupted\n")
         return 130

@@ -60,12 +60,13 @@ def check_inputs(cfg: dict) -> dict:
     return cfg
 
 
-def prepare(cfg: dict):
+def prepare(cfg: dict, store=None):
     """Method 1 (isotropic) or 2 (deposition) of Section 2.4 at the configured porosity and p0, scaled to
-    the paper's 200 × 200 × 300 mm box."""
+    the paper's 200 × 200 × 300 mm box. ``store``: a :class:`grainlab.checkpoint.TuningStore`."""
     method = preparation.prepare_isotropic if cfg["method"] == "isotropic" else preparation.prepare_deposition
     sim, prep = method(radii_of(cfg), cfg["porosity"], cfg["p0"], law_of(cfg), seed=cfg["seed"],
-                       tol=cfg["porosity_tol"], stress_tol=cfg["stress_tol"], unbalanced_tol=cfg["unbalanced_tol"])
+                       tol=cfg["porosity_tol"], stress_tol=cfg["stress_tol"], unbalanced_tol=cfg["unbalanced_tol"],
+                       store=store)
     preparation.scale_to_box(sim)
     return sim, prep
 
@@ -84,12 +85,31 @@ def save_prepared(cfg: dict, path) -> dict:
     path = Path(path)
     if not path.parent.is_dir():
         raise ValueError(f"--out {str(path)!r}: folder {str(path.parent)!r} does not exist")
+    _check_writable(path.parent, "--out", str(path))
     t0 = time.perf_counter()
-    sim, prep = prepare(cfg)
+    store = checkpoint.TuningStore(path.with_name(f".{path.name}.preparation.npz"), key=_sample_key(cfg))
+    sim, prep = prepare(cfg, store)
     meta = {"grainlab": __version__, "config": cfg, "state": state_of(sim), "mu_compaction": prep.mu_compaction,
-            "mu_r_compaction": prep.mu_r_compaction, "compactions": [list(t) for t in prep.tries], "steps": prep.steps, "wall_clock_s": time.perf_counter() - t0}
+            "mu_r_compaction": prep.mu_r_compaction, "compactions": [list(t) for t in prep.tries], "steps": prep.steps, "replayed_compactions": store.replayed,
+            "wall_clock_s": time.perf_counter() - t0}
     results.save_sample(path, preparation.sample_arrays(sim), meta)
+    store.path.unlink(missing_ok=True)
     return meta
+
+
+def _sample_key(cfg: dict) -> dict:
+    """The inputs a prepared sample depends on (what a :class:`checkpoint.TuningStore` must match)."""
+    return {k: v for k, v in cfg.items() if k != "checkpoint_every"}
+
+
+def _check_writable(folder: Path, option: str, value: str) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"{option} {value!r}: not writable ({e.strerror})") from None
 
 
 def _check_out(out: Path, overwrite: bool) -> None:
@@ -97,14 +117,9 @@ def _check_out(out: Path, overwrite: bool) -> None:
         raise ValueError(f"--out {str(out)!r}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
         raise ValueError(f"--out {str(out)!r}: folder is not empty; use --overwrite to replace its results")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as e:
-        raise ValueError(f"--out {str(out)!r}: not writable ({e.strerror})") from None
-    for name in ("summary.json", "history.csv", "run.json", "config.toml", checkpoint.NAME, checkpoint.PREVIOUS):
+    _check_writable(out, "--out", str(out))
+    for name in ("summary.json", "history.csv", "run.json", "config.toml", checkpoint.NAME, checkpoint.PREVIOUS,
+                 PREPARATION):
         (out / name).unlink(missing_ok=True)
     for old in list(out.glob("*.png")) + list(out.glob("*.vtk")) + list(out.glob(".*.tmp")):
         old.unlink()
@@ -112,6 +127,7 @@ def _check_out(out: Path, overwrite: bool) -> None:
 
 RUN_FORMAT = "grainlab-run"
 RUN_VERSION = 1
+PREPARATION = "preparation.npz"  # the compactions a preparation has finished (a checkpoint.TuningStore)
 
 
 def environment() -> dict:
@@ -173,16 +189,17 @@ def resume(out, progress: bool | None = None, checkpoint_every: float | None = N
                                                                                     "command line")
     lab_curves = report.read_lab(run["lab"]) if run["lab"] is not None else None
     latest = checkpoint.read_latest(out)
-    if latest is None:  # killed before its first checkpoint: start again, same inputs
-        sample = run["sample"]
-        if sample is not None and (not Path(sample["file"]).is_file() or _sha256(sample["file"]) != sample["sha256"]):
-            raise ValueError(f"run {str(out)!r}: has no checkpoint, and its sample {sample['file']!r} is missing or "
-                             "has changed since the run started; start a new run")
-        return run_triaxial(run["config"], out, None if sample is None else sample["file"], overwrite=True,
-                            progress=progress, lab=run["lab"])
-    tx, state, path = latest
     (out / "summary.json").unlink(missing_ok=True)  # running again: the folder must not look finished
     driver = _Driver(out, run, lab_curves, progress)
+    if latest is None:  # stopped before the loading: start again with the same inputs, replaying the
+        sample = run["sample"]  # compactions the preparation had finished
+        if sample is None:
+            return driver.start(None)
+        if not Path(sample["file"]).is_file() or _sha256(sample["file"]) != sample["sha256"]:
+            raise ValueError(f"run {str(out)!r}: has no checkpoint, and its sample {sample['file']!r} is missing or "
+                             "has changed since the run started; start a new run")
+        return driver.start(results.load_sample(sample["file"]))
+    tx, state, path = latest
     driver.state = state
     driver.state["resumes"].append({"from_step": tx.sim.step_count, "checkpoint": path.name,
                                     "environment": environment()})
@@ -245,10 +262,14 @@ class _Driver:
                     sim = preparation.sample_simulation(arrays, law_of(cfg))
                     summary["sample"] = {**self.run["sample"], "meta": meta}
                 else:
-                    sim, prep = prepare(cfg)
+                    store = checkpoint.TuningStore(self.out / PREPARATION, key=_sample_key(cfg))
+                    sim, prep = prepare(cfg, store)
                     summary["preparation"] = {"mu_compaction": prep.mu_compaction,
                                               "mu_r_compaction": prep.mu_r_compaction,
-                                              "compactions": len(prep.tries), "steps": prep.steps}
+                                              "compactions": len(prep.tries), "steps": prep.steps,
+                                              "replayed": store.replayed}
+                    if store.damaged:
+                        summary["preparation"]["store_damaged"] = store.damaged
                 sim.damping = cfg["damping"]
                 packing.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])
         except KeyboardInterrupt:
@@ -272,6 +293,7 @@ class _Driver:
         if tx.history.rows:
             results.write_csv(out / "history.csv", COLUMNS, tx.history.rows)
         self._checkpoint(tx)
+        (out / PREPARATION).unlink(missing_ok=True)  # the loading checkpoint supersedes it
         bar = tqdm(total=abs(target), initial=abs(tx.axial_strain()), desc=self.cfg["path"], unit="strain",
                    disable=None if self.progress is None else not self.progress,
                    bar_format="{desc}: {percentage:3.0f}%|{bar}| εa {postfix} [{elapsed}<{remaining}]")

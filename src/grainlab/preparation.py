@@ -50,10 +50,12 @@ def _frictions(t: float, mu_max: float, mu_r_max: float) -> tuple[float, float]:
 
 
 def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
-          max_tries: int, stress_tol: float, unbalanced_tol: float, what: str) -> tuple[Simulation, Preparation]:
+          max_tries: int, stress_tol: float, unbalanced_tol: float, what: str,
+          store=None) -> tuple[Simulation, Preparation]:
     """Tune the preparation frictions of ``make(mu, mu_r) -> sim`` until the porosity at p0 is within
     ``tol``: one knob t in [0, 2] raises the friction μ up to ``mu_max``, then the rolling friction μr
-    up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t."""
+    up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t. ``store`` (a
+    :class:`grainlab.checkpoint.TuningStore`) replays the compactions a previous attempt finished."""
     porosity = check_number("porosity", porosity, 0.0, 1.0, lo_open=True, hi_open=True)
     p0 = check_number("p0", p0, 0.0, None, lo_open=True)
     tol = check_number("tol", tol, 0.0, None, lo_open=True)
@@ -65,11 +67,17 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
     def n_at(t):
         if t not in known:
             mu, mu_r = _frictions(t, mu_max, mu_r_max)
-            sim = make(mu, mu_r)
-            n = measure.porosity(sim.particles, measure.box_volume(sim.walls))
-            prep.tries.append((mu, mu_r, n, sim.step_count))
-            prep.steps += sim.step_count
+            done = store.get(t) if store is not None else None
+            if done is not None:
+                sim, n, steps = done
+            else:
+                sim = make(mu, mu_r)
+                n, steps = measure.porosity(sim.particles, measure.box_volume(sim.walls)), sim.step_count
+            prep.tries.append((mu, mu_r, n, steps))
+            prep.steps += steps
             known[t] = (sim, n)
+            if store is not None and done is None:
+                store.put(t, sim, n, steps, best=min(known, key=lambda k: abs(known[k][1] - porosity)))
         return known[t][1]
 
     def done():
@@ -111,14 +119,16 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
 
 def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
                       tol: float = 0.002, mu_max: float = 1.0, mu_r_max: float = 0.5, max_tries: int = 12,
-                      stress_tol: float = 0.01, unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
+                      stress_tol: float = 0.01, unbalanced_tol: float = 0.01,
+                      store=None) -> tuple[Simulation, Preparation]:
     """Method 1: isotropic compaction of a cloud to ``p0`` (Pa) with the compaction friction tuned so that
-    the porosity is ``porosity`` ± ``tol``; the sample returned has ``law`` restored, in equilibrium at p0."""
+    the porosity is ``porosity`` ± ``tol``; the sample returned has ``law`` restored, in equilibrium at p0.
+    ``store``: see :func:`_tune`."""
     def make(mu, mu_r):
         return _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol)
 
     return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
-                 "compaction")
+                 "compaction", store)
 
 
 def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio=0.1, max_steps=500_000):
@@ -148,14 +158,16 @@ def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight
 
 def prepare_deposition(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
                        tol: float = 0.002, mu_max: float = 1.0, mu_r_max: float = 0.5, max_tries: int = 12,
-                       stress_tol: float = 0.01, unbalanced_tol: float = 0.01) -> tuple[Simulation, Preparation]:
+                       stress_tol: float = 0.01, unbalanced_tol: float = 0.01,
+                       store=None) -> tuple[Simulation, Preparation]:
     """Method 2: deposition under enhanced gravity, top wall, isotropic compression to p0, with the
-    deposition friction tuned to the target porosity; ``law`` restored, in equilibrium at p0."""
+    deposition friction tuned to the target porosity; ``law`` restored, in equilibrium at p0.
+    ``store``: see :func:`_tune`."""
     def make(mu, mu_r):
         return _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol)
 
     return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
-                 "deposition")
+                 "deposition", store)
 
 
 def sample_arrays(sim: Simulation) -> dict:

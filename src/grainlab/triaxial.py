@@ -53,8 +53,8 @@ class Triaxial:
     record_every   : axial strain between two recorded rows
     kinetic_limit  : the run stops (runaway kinetic energy) when the kinetic energy exceeds this multiple of
                      the elastic energy stored in the contacts at the start of the test; checked every
-                     :data:`CHECK_EVERY` steps. Measured peaks: 2.6e-4 at I = 1e-4 and 7e-3 at I = 1e-3
-                     (300 spheres, drained, 100 kPa), so 1 only stops a run that has blown up.
+                     :data:`CHECK_EVERY` steps. Measured peaks: 3.6e-3 for the 7 530-sphere drained test
+                     at 400 kPa and I = 1e-4 (docs/performance.md), so 1 only stops a run that has blown up.
     """
 
     CHECK_EVERY = 100
