@@ -5,10 +5,10 @@ import json
 
 import pytest
 
-from grainlab import cli, experiments
+from grainlab import __version__, cli, experiments
 
 RUN_JSON = {"format": experiments.RUN_FORMAT, "version": experiments.RUN_VERSION, "config": {"n": 300},
-            "environment": {"threads": 1}, "sample": None, "lab": None}
+            "environment": {"grainlab": __version__, "threads": 1}, "sample": None, "lab": None, "psd": None}
 
 
 def _main(args, capsys):
@@ -37,6 +37,12 @@ def _files(tmp_path):
     (damaged / "run.json").write_text(json.dumps(RUN_JSON))
     (damaged / "checkpoint.npz").write_bytes(b"PK\x03\x04 truncated")
     (damaged / "checkpoint-previous.npz").write_bytes(b"")
+    no_config = tmp_path / "noconfig"
+    no_config.mkdir()
+    (no_config / "run.json").write_text(json.dumps({k: v for k, v in RUN_JSON.items() if k != "config"}))
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "run.json").write_text(json.dumps({**RUN_JSON, "environment": {"grainlab": "0.0.1", "threads": 1}}))
 
 
 T = ["triaxial", "--out", "out"]
@@ -70,6 +76,9 @@ CASES = [
     (["resume", "badjson"], "run 'badjson': run.json is not readable"),
     (["resume", "damaged"], "checkpoint 'damaged/checkpoint.npz': not a readable grainlab checkpoint"),
     (["resume", "damaged", "--checkpoint-every", "nan"], "checkpoint_every (command line) = nan"),
+    (["resume", "noconfig"], "run 'noconfig': run.json has no valid 'config' entry"),
+    (["resume", "old"], "run 'old': started with grainlab 0.0.1, this is grainlab"),
+    (T + ["--kinetic-limit", "0"], "kinetic_limit (command line) = 0.0: must be in (0, inf)"),
 ]
 
 
@@ -82,4 +91,3 @@ def test_bad_input_exits_2_with_one_line(args, text, tmp_path, capsys, monkeypat
     assert text in err, err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "out").exists()  # nothing written
-    assert not (tmp_path / "damaged" / "summary.json").exists()

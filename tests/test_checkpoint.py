@@ -1,6 +1,7 @@
 """Checkpoints: complete state, exact continuation, safe files, crash-safe writes, runaway detection."""
 
 import copy
+import json
 
 import numpy as np
 import pytest
@@ -123,13 +124,21 @@ def test_damaged_foreign_and_pickled_checkpoints_are_refused_clearly(base, tmp_p
     with pytest.raises(ValueError, match=r"not a grainlab checkpoint \(format tag 'grainlab-sample'\)"):
         checkpoint.read(last)
 
-    np.savez(last, header=np.array("{}"), payload=np.array([object()], dtype=object))  # would need unpickling
-    with pytest.raises(ValueError, match=r"not a readable grainlab checkpoint|format tag missing"):
-        checkpoint.read(last)
+    header = {"format": checkpoint.FORMAT, "version": checkpoint.VERSION, "arrays": ["payload"], "checksum": "",
+              "meta": {}}
+    np.savez(last, header=np.array(json.dumps(header)), payload=np.array([object()], dtype=object))
+    with pytest.raises(ValueError, match=r"not a readable grainlab checkpoint \(ValueError: Object arrays cannot be "
+                                         r"loaded when allow_pickle=False"):
+        checkpoint.read(last)  # refused before anything is unpickled
     with np.load(prev, allow_pickle=False) as z:
         data = {k: z[k] for k in z.files}
-    data["particles.pos"] = data["particles.pos"] + 1e-9  # altered after writing
-    np.savez(prev, **data)
+    altered = dict(data, **{"particles.pos": data["particles.pos"] + 1e-9})  # an array altered after writing
+    np.savez(prev, **altered)
+    with pytest.raises(ValueError, match=r"checksum mismatch"):
+        checkpoint.read(prev)
+    header = json.loads(str(data["header"]))
+    header["meta"]["plain"]["sim.step_count"] += 1  # the metadata altered after writing
+    np.savez(prev, **dict(data, header=np.array(json.dumps(header))))
     with pytest.raises(ValueError, match=r"checksum mismatch"):
         checkpoint.read(prev)
     with pytest.raises(ValueError, match=r"checkpoint.npz'.*; checkpoint .*checkpoint-previous.npz': checksum"):

@@ -36,7 +36,7 @@ def test_prepare_then_triaxial_writes_a_complete_result_folder(sample, tmp_path)
     r = _cli("triaxial", *SMALL, *FAST, "--sample", str(sample), "--axial-strain", "0.006", "--record-every", "2e-3",
              "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert sorted(p.name for p in out.iterdir()) == sorted(
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(
         ["run.json", "config.toml", "checkpoint.npz", "checkpoint-previous.npz", "history.csv", "summary.json",
          "sample.png", "initial.vtk", "peak.vtk", "final.vtk", "q_axial_strain.png",
          "volumetric_axial_strain.png", "stress_path.png", "void_ratio_log_p.png", "fabric_axial_strain.png"])

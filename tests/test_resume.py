@@ -103,9 +103,17 @@ def test_sigterm_checkpoints_and_stops_then_resumes(sample, reference, tmp_path)
     assert f"grainlab resume {out}" in summary["reason"]
     tx, _, _ = checkpoint.read_latest(out)
     assert len(tx.history) == summary["rows"] == summary["last_checkpoint"]["rows"] >= 5  # saved at the stop
+    with experiments._locked(out):  # another process runs there
+        r = _cli("resume", str(out))
+        assert r.returncode == 2 and "in use by another grainlab process" in r.stderr
+    blob = (out / checkpoint.NAME).read_bytes()
+    (out / checkpoint.NAME).write_bytes(blob[: len(blob) // 2])  # damaged: the previous one (step 0) is used
     r = _cli("resume", str(out), "--threads", "1")
     assert r.returncode == 0, r.stderr
     assert (out / "history.csv").read_bytes() == (reference / "history.csv").read_bytes()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["resumes"][0]["checkpoint"] == checkpoint.PREVIOUS
+    assert checkpoint.read_latest(out)[2].name == checkpoint.NAME  # the damaged file was replaced
 
 
 def test_resume_without_a_checkpoint_starts_again_from_the_recorded_inputs(sample, reference, tmp_path):
@@ -212,3 +220,39 @@ def test_a_killed_prepare_replays_its_finished_compactions_when_run_again(tmp_pa
         np.testing.assert_array_equal(a[k], b[k])
     assert meta_a["replayed_compactions"] >= 1 and meta_b["replayed_compactions"] == 0
     assert not store.exists()
+
+
+def test_sigterm_during_the_preparation_stops_at_once_and_the_run_can_be_resumed(tmp_path):
+    args = ["triaxial", "--n", "300", "--porosity", "0.47", "--p0", "100e3", "--seed", "3", "--inertial-number",
+            "1e-3", "--axial-strain", "0.002", "--record-every", "1e-3", "--out", str(tmp_path / "run")]
+    proc = subprocess.Popen(_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not (tmp_path / "run" / "run.json").exists():
+        assert proc.poll() is None and time.time() < deadline
+        time.sleep(0.02)
+    time.sleep(0.3)  # inside the first of three compactions (each about 1.5 s)
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["signal"] == "SIGTERM" and summary["rows"] == 0
+    r = _cli(*args)  # the same command again: the folder holds an unfinished run
+    assert r.returncode == 2 and f"or continue the run there with: grainlab resume {tmp_path / 'run'}" in r.stderr
+    r = _cli("resume", str(tmp_path / "run"))
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "complete"
+
+
+def test_a_porosity_found_unreachable_by_the_preparation_exits_2_and_marks_the_folder_failed(tmp_path, capsys):
+    from grainlab import cli
+
+    out = tmp_path / "loose"
+    args = ["triaxial", "--n", "50", "--porosity", "0.9", "--p0", "100e3", "--out", str(out)]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err
+    assert "porosity = 0.9: too loose for these spheres" in err and len(err.strip().splitlines()) == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["reason"].startswith("bad input: porosity = 0.9")
+    assert cli.main(args) == 2  # the folder is not offered for resuming
+    err = capsys.readouterr().err
+    assert "folder is not empty; use --overwrite" in err and "resume" not in err

@@ -67,7 +67,8 @@ def _experiment_options(p: argparse.ArgumentParser, names) -> None:
 
 PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "size_ratio", "psd", "density", "method", "porosity", "p0",
            "porosity_tol", "stress_tol", "unbalanced_tol", "seed", "damping")
-TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every", "checkpoint_every")
+TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every", "checkpoint_every",
+                      "kinetic_limit")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -93,6 +93,8 @@ SCHEMA = {p.name: p for p in (
     Param("damping", float, "", 0.0, 0.99, 0.7, "local damping coefficient"),
     Param("checkpoint_every", float, "s", 0.0, None, 120.0, "wall-clock time between two checkpoints of a run",
           lo_open=True),
+    Param("kinetic_limit", float, "", 0.0, None, 1.0, "stop a test whose kinetic energy exceeds this multiple of "
+          "the elastic energy stored at its start (runaway)", lo_open=True),
 )}
 
 PRESETS = {
@@ -116,6 +118,8 @@ def read_toml(path) -> dict:
         data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"config {str(path)!r}: not valid TOML ({e})") from None
+    except OSError as e:
+        raise ValueError(f"config {str(path)!r}: not readable ({e.strerror})") from None
     preset = data.pop("preset", None)
     if preset is not None and not isinstance(preset, str):
         raise ValueError(f"config {str(path)!r}: preset = {preset!r}: must be a preset name")

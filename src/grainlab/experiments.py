@@ -12,9 +12,11 @@ all recorded rows are kept).
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
 import math
+import os
 import platform
 import signal
 import threading
@@ -57,6 +59,7 @@ def check_inputs(cfg: dict) -> dict:
                          "densest packing, face-centred cubic); allowed (0.2595, 1)")
     if cfg.get("psd"):
         psd.read_grading(cfg["psd"])
+        cfg["psd"] = str(Path(cfg["psd"]).resolve())  # a resumed run reads the same file from any folder
     return cfg
 
 
@@ -98,8 +101,13 @@ def save_prepared(cfg: dict, path) -> dict:
 
 
 def _sample_key(cfg: dict) -> dict:
-    """The inputs a prepared sample depends on (what a :class:`checkpoint.TuningStore` must match)."""
-    return {k: v for k, v in cfg.items() if k != "checkpoint_every"}
+    """What a prepared sample depends on (what a :class:`checkpoint.TuningStore` must match): the
+    inputs, the grading file's content and the grainlab version."""
+    key = {k: v for k, v in cfg.items() if k != "checkpoint_every"}
+    key["grainlab"] = __version__
+    if cfg.get("psd"):
+        key["psd_sha256"] = _sha256(cfg["psd"])
+    return key
 
 
 def _check_writable(folder: Path, option: str, value: str) -> None:
@@ -112,16 +120,34 @@ def _check_writable(folder: Path, option: str, value: str) -> None:
         raise ValueError(f"{option} {value!r}: not writable ({e.strerror})") from None
 
 
+LOCK = ".lock"  # held (flock) by the process that runs in a result folder; released when it ends or dies
+
+
+@contextlib.contextmanager
+def _locked(out: Path):
+    f = open(out / LOCK, "a")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise ValueError(f"run {str(out)!r}: in use by another grainlab process") from None
+    try:
+        yield
+    finally:
+        f.close()
+
+
 def _check_out(out: Path, overwrite: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise ValueError(f"--out {str(out)!r}: folder is not empty; use --overwrite to replace its results")
-    _check_writable(out, "--out", str(out))
+    """``out`` (already created and locked) may receive a new run: empty, or ``overwrite``; old results removed."""
+    if any(p.name != LOCK for p in out.iterdir()) and not overwrite:
+        hint = ""
+        if (out / "run.json").is_file() and _status(out) not in ("complete", "failed"):
+            hint = f", or continue the run there with: grainlab resume {out}"
+        raise ValueError(f"--out {str(out)!r}: folder is not empty; use --overwrite to replace its results{hint}")
     for name in ("summary.json", "history.csv", "run.json", "config.toml", checkpoint.NAME, checkpoint.PREVIOUS,
                  PREPARATION):
         (out / name).unlink(missing_ok=True)
-    for old in list(out.glob("*.png")) + list(out.glob("*.vtk")) + list(out.glob(".*.tmp")):
+    for old in [*out.glob("*.png"), *out.glob("*.vtk"), *out.glob(".*.tmp"), *out.glob(".*.new")]:
         old.unlink()
 
 
@@ -145,6 +171,10 @@ def _sha256(path) -> str:
     return h.hexdigest()
 
 
+def _pinned(path) -> dict:
+    return {"file": str(Path(path).resolve()), "sha256": _sha256(path)}
+
+
 def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress: bool | None = None,
                  lab=None) -> dict:
     """Prepare (or read ``sample``), consolidate at p0, load along ``cfg['path']``; write the result folder:
@@ -160,15 +190,18 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
         want = "> 0 (compression shortens the sample)" if compression else "< 0 (extension lengthens it)"
         raise ValueError(f"--axial-strain = {target!r}: must be {want} for --path {cfg['path']}")
     if sample is not None:
-        arrays, meta = results.load_sample(sample)
-    _check_out(out, overwrite)
-    run = {"format": RUN_FORMAT, "version": RUN_VERSION, "config": cfg, "environment": environment(),
-           "sample": None if sample is None else {"file": str(Path(sample).resolve()), "sha256": _sha256(sample)},
-           "lab": None if lab is None else str(Path(lab).resolve())}
-    results.write_json(out / "run.json", run)
-    results.write_atomic(out / "config.toml", config.to_toml(cfg).encode())
-    driver = _Driver(out, run, lab_curves, progress)
-    return driver.start(None if sample is None else (arrays, meta))
+        sample = (results.load_sample(sample), _pinned(sample))
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r}: exists and is not a folder")
+    _check_writable(out, "--out", str(out))
+    with _locked(out):
+        _check_out(out, overwrite)
+        run = {"format": RUN_FORMAT, "version": RUN_VERSION, "config": cfg, "environment": environment(),
+               "sample": None if sample is None else sample[1], "lab": None if lab is None else str(Path(lab).resolve()),
+               "psd": _pinned(cfg["psd"]) if cfg.get("psd") else None}
+        results.write_json(out / "run.json", run)
+        results.write_atomic(out / "config.toml", config.to_toml(cfg).encode())
+        return _Driver(out, run, lab_curves, progress).go(sample=None if sample is None else sample[0])
 
 
 def resume(out, progress: bool | None = None, checkpoint_every: float | None = None) -> dict:
@@ -177,33 +210,52 @@ def resume(out, progress: bool | None = None, checkpoint_every: float | None = N
     gives, to the last digit. ``ValueError`` if the folder is not a resumable run."""
     out = Path(out)
     run = _read_run(out)
-    status = _status(out)
-    if status == "complete":
-        raise ValueError(f"run {str(out)!r}: already complete; nothing to resume")
-    if status == "failed":
-        reason = json.loads((out / "summary.json").read_text()).get("reason", "")
-        raise ValueError(f"run {str(out)!r}: failed ({reason}); resuming would repeat the failure, fix the cause "
-                         "and start a new run")
-    if checkpoint_every is not None:
-        run["config"]["checkpoint_every"] = config.SCHEMA["checkpoint_every"].check(checkpoint_every,
-                                                                                    "command line")
-    lab_curves = report.read_lab(run["lab"]) if run["lab"] is not None else None
-    latest = checkpoint.read_latest(out)
-    (out / "summary.json").unlink(missing_ok=True)  # running again: the folder must not look finished
-    driver = _Driver(out, run, lab_curves, progress)
-    if latest is None:  # stopped before the loading: start again with the same inputs, replaying the
-        sample = run["sample"]  # compactions the preparation had finished
-        if sample is None:
-            return driver.start(None)
-        if not Path(sample["file"]).is_file() or _sha256(sample["file"]) != sample["sha256"]:
-            raise ValueError(f"run {str(out)!r}: has no checkpoint, and its sample {sample['file']!r} is missing or "
-                             "has changed since the run started; start a new run")
-        return driver.start(results.load_sample(sample["file"]))
-    tx, state, path = latest
-    driver.state = state
-    driver.state["resumes"].append({"from_step": tx.sim.step_count, "checkpoint": path.name,
-                                    "environment": environment()})
-    return driver.load(tx)
+    with _locked(out):
+        status = _status(out)
+        if status == "complete":
+            raise ValueError(f"run {str(out)!r}: already complete; nothing to resume")
+        if status == "failed":
+            reason = json.loads((out / "summary.json").read_text()).get("reason", "")
+            raise ValueError(f"run {str(out)!r}: failed ({reason}); resuming would repeat the failure, fix the "
+                             "cause and start a new run")
+        started = run["environment"].get("grainlab")
+        if started != __version__:
+            raise ValueError(f"run {str(out)!r}: started with grainlab {started}, this is grainlab {__version__}; "
+                             f"finish it with grainlab {started} or start a new run")
+        if checkpoint_every is not None:
+            run["config"]["checkpoint_every"] = config.SCHEMA["checkpoint_every"].check(checkpoint_every,
+                                                                                        "command line")
+        lab_curves = report.read_lab(run["lab"]) if run["lab"] is not None else None
+        latest = checkpoint.read_latest(out)
+        sample = None
+        if latest is None:  # stopped before the loading: start again with the same inputs, replaying the
+            for what in ("sample", "psd"):  # compactions the preparation had finished
+                pin = run[what]
+                if pin is not None and (not Path(pin["file"]).is_file() or _sha256(pin["file"]) != pin["sha256"]):
+                    raise ValueError(f"run {str(out)!r}: has no checkpoint, and its {what} file {pin['file']!r} is "
+                                     "missing or has changed since the run started; start a new run")
+            if run["sample"] is not None:
+                sample = results.load_sample(run["sample"]["file"])
+        else:
+            tx, state, path = latest
+            missing = {"summary", "peak", "elapsed_s", "steps0", "checkpoints", "resumes"} - set(state)
+            if missing:
+                raise ValueError(f"checkpoint {str(path)!r}: incomplete driver state (no {', '.join(sorted(missing))})")
+            if path.name == checkpoint.PREVIOUS:  # the last one is damaged: the previous one becomes the last
+                os.replace(path, out / checkpoint.NAME)
+        (out / "summary.json").unlink(missing_ok=True)  # running again: the folder must not look finished
+        driver = _Driver(out, run, lab_curves, progress)
+        if latest is None:
+            return driver.go(sample=sample)
+        driver.state = state
+        env = environment()
+        entry = {"from_step": tx.sim.step_count, "checkpoint": path.name, "environment": env}
+        changed = [k for k in ("numpy", "numba", "python", "machine") if env[k] != run["environment"].get(k)]
+        if changed:
+            entry["warning"] = (f"{', '.join(changed)} differ from the start of the run: the last digits may differ "
+                                "from an uninterrupted run")
+        state["resumes"].append(entry)
+        return driver.go(tx=tx)
 
 
 def _read_run(out: Path) -> dict:
@@ -218,6 +270,14 @@ def _read_run(out: Path) -> dict:
         raise ValueError(f"run {str(out)!r}: run.json is not readable ({e})") from None
     if not isinstance(run, dict) or run.get("format") != RUN_FORMAT or run.get("version") != RUN_VERSION:
         raise ValueError(f"run {str(out)!r}: run.json is not a version-{RUN_VERSION} grainlab run record")
+    shapes = {"config": (dict,), "environment": (dict,), "sample": (dict, type(None)), "lab": (str, type(None)),
+              "psd": (dict, type(None))}
+    for key, kinds in shapes.items():
+        if not isinstance(run.get(key, ...), kinds):
+            raise ValueError(f"run {str(out)!r}: run.json has no valid {key!r} entry")
+    for key in ("sample", "psd"):
+        if run[key] is not None and not all(isinstance(run[key].get(k), str) for k in ("file", "sha256")):
+            raise ValueError(f"run {str(out)!r}: run.json has no valid {key!r} entry")
     run["config"] = config.complete(run["config"])
     return run
 
@@ -252,48 +312,63 @@ class _Driver:
         self.last_checkpoint = None
 
     # -- phases ------------------------------------------------------------------------------------
-    def start(self, sample) -> dict:
-        """Preparation (or the stored sample), consolidation at p0, then loading."""
+    def go(self, sample=None, tx: Triaxial | None = None) -> dict:
+        """The run from the start (``sample``: stored arrays and metadata, or None to prepare one) or, with
+        ``tx``, from a checkpoint; returns the summary, also written to summary.json."""
+        with self._signals():
+            if tx is None:
+                tx = self._start(sample)
+                if tx is None:
+                    return self.state["summary"]
+            return self._load(tx)
+
+    def _start(self, sample) -> Triaxial | None:
+        """Preparation (or the stored sample) and consolidation at p0; None if the run ended there."""
         cfg, summary = self.cfg, self.state["summary"]
         try:
-            with self._signals():
-                if sample is not None:
-                    arrays, meta = sample
-                    sim = preparation.sample_simulation(arrays, law_of(cfg))
-                    summary["sample"] = {**self.run["sample"], "meta": meta}
-                else:
-                    store = checkpoint.TuningStore(self.out / PREPARATION, key=_sample_key(cfg))
-                    sim, prep = prepare(cfg, store)
-                    summary["preparation"] = {"mu_compaction": prep.mu_compaction,
-                                              "mu_r_compaction": prep.mu_r_compaction,
-                                              "compactions": len(prep.tries), "steps": prep.steps,
-                                              "replayed": store.replayed}
-                    if store.damaged:
-                        summary["preparation"]["store_damaged"] = store.damaged
-                sim.damping = cfg["damping"]
-                packing.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])
+            if sample is not None:
+                arrays, meta = sample
+                sim = preparation.sample_simulation(arrays, law_of(cfg))
+                summary["sample"] = {**self.run["sample"], "meta": meta}
+            else:
+                store = checkpoint.TuningStore(self.out / PREPARATION, key=_sample_key(cfg))
+                sim, prep = prepare(cfg, store)
+                summary["preparation"] = {"mu_compaction": prep.mu_compaction,
+                                          "mu_r_compaction": prep.mu_r_compaction,
+                                          "compactions": len(prep.tries), "steps": prep.steps,
+                                          "replayed": store.replayed}
+                if store.damaged:
+                    summary["preparation"]["store_damaged"] = store.damaged
+            sim.damping = cfg["damping"]
+            packing.equilibrate(sim, cfg["p0"], cfg["stress_tol"], cfg["unbalanced_tol"])
         except KeyboardInterrupt:
-            return self._finish_early("interrupted", "stopped by a signal before the loading started")
+            self._finish_early("interrupted", f"stopped before the loading started; continue with: grainlab resume "
+                                              f"{self.out}")
+            return None
         except (SimulationError, RuntimeError) as e:
-            return self._finish_early("failed", f"before the loading: {e}")
+            self._finish_early("failed", f"before the loading: {e}")
+            return None
+        except ValueError as e:  # an input found impossible only by trying (an unreachable porosity)
+            self._finish_early("failed", f"bad input: {e}")
+            raise
+        self.loading = True  # from here a signal stops the run at the next check, after a checkpoint
         summary["initial"] = {**state_of(sim), "n_bodies": sim.particles.n, "dt": sim.dt,
                               "local_porosity": measure.local_porosity(sim)}
         report.write_vtk(self.out / "initial.vtk", sim)
         report.render_sample(self.out / "sample.png", sim)
         tx = Triaxial(sim, cfg["path"], cfg["p0"], inertial_number=cfg["inertial_number"], density=cfg["density"],
-                      record_every=cfg["record_every"])
+                      record_every=cfg["record_every"], kinetic_limit=cfg["kinetic_limit"])
         summary["strain_rate_per_s"] = tx.strain_rate
         self.state["steps0"] = sim.step_count
-        return self.load(tx)
+        return tx
 
-    def load(self, tx: Triaxial) -> dict:
+    def _load(self, tx: Triaxial) -> dict:
         """Load to the target strain, checkpointing on time and on SIGINT/SIGTERM; then finish."""
         sim, summary, out = tx.sim, self.state["summary"], self.out
+        self.loading = True
         target = self.cfg["axial_strain"]
         if tx.history.rows:
             results.write_csv(out / "history.csv", COLUMNS, tx.history.rows)
-        self._checkpoint(tx)
-        (out / PREPARATION).unlink(missing_ok=True)  # the loading checkpoint supersedes it
         bar = tqdm(total=abs(target), initial=abs(tx.axial_strain()), desc=self.cfg["path"], unit="strain",
                    disable=None if self.progress is None else not self.progress,
                    bar_format="{desc}: {percentage:3.0f}%|{bar}| εa {postfix} [{elapsed}<{remaining}]")
@@ -315,14 +390,15 @@ class _Driver:
 
         good = True
         try:
-            with self._signals():
-                self.loading = True
-                tx.run(target, callback=on_row, on_check=on_check)
+            self._checkpoint(tx)
+            (out / PREPARATION).unlink(missing_ok=True)  # the loading checkpoint supersedes it
+            if self.caught is not None:  # a signal came while the run was being set up
+                raise _Stop(signal.Signals(self.caught).name)
+            tx.run(target, callback=on_row, on_check=on_check)
             summary["status"] = "complete"
             self._checkpoint(tx)
         except _Stop as e:
             summary["status"] = "interrupted"
-            summary["signal"] = str(e)
             summary["reason"] = f"stopped by {e} after a checkpoint; continue with: grainlab resume {out}"
         except KeyboardInterrupt:
             summary["status"] = "interrupted"
@@ -330,10 +406,11 @@ class _Driver:
         except SimulationError as e:
             summary["status"] = "failed"
             summary["reason"] = str(e)
-            good = np.isfinite(sim.particles.pos).all()
+            good = bool(np.isfinite(sim.particles.pos).all())
         finally:
             bar.close()
-            self.loading = False
+        if self.caught is not None:
+            summary["signal"] = signal.Signals(self.caught).name
         return self._finish(tx, good)
 
     # -- checkpoints and signals -------------------------------------------------------------------
@@ -348,12 +425,12 @@ class _Driver:
 
     @contextlib.contextmanager
     def _signals(self):
-        """SIGINT and SIGTERM: while loading, stop at the next check after a checkpoint (a second signal
-        stops at once); before, stop at once."""
+        """SIGINT and SIGTERM: during the preparation, stop at once; from the end of the preparation, stop
+        at the next check after a checkpoint (a second signal stops at once)."""
         def handle(signum, frame):
-            if self.loading and self.caught is None:
-                self.caught = signum
-            else:
+            stop_later = self.loading and self.caught is None
+            self.caught = self.caught or signum
+            if not stop_later:
                 raise KeyboardInterrupt
 
         old = {}
@@ -363,15 +440,16 @@ class _Driver:
             yield
         finally:
             for s, h in old.items():
-                signal.signal(s, h)
+                signal.signal(s, signal.SIG_DFL if h is None else h)
 
     # -- the end -----------------------------------------------------------------------------------
-    def _finish_early(self, status: str, reason: str) -> dict:
+    def _finish_early(self, status: str, reason: str) -> None:
         summary = self.state["summary"]
+        if self.caught:
+            summary["signal"] = signal.Signals(self.caught).name
         summary.update(status=status, reason=reason, rows=0, steps=0,
                        wall_clock_s=self.state["elapsed_s"] + time.perf_counter() - self.t0)
         results.write_json(self.out / "summary.json", summary)
-        return summary
 
     def _finish(self, tx: Triaxial, good: bool) -> dict:
         out, summary, sim = self.out, self.state["summary"], tx.sim

@@ -1,8 +1,8 @@
 """Result files, written atomically (temporary file in the same folder, then rename): a half-written
 file never carries the final name. Curves are CSV, summaries JSON, samples NPZ.
 
-Samples carry a format tag, a format version and a SHA-256 checksum of their arrays; reading checks
-all three and never unpickles (``allow_pickle=False``).
+Samples and checkpoints carry a format tag, a format version and SHA-256 checksums of their arrays
+and of their metadata; reading checks them all and never unpickles (``allow_pickle=False``).
 """
 
 from __future__ import annotations
@@ -95,12 +95,17 @@ def _checksum(arrays: dict, names) -> str:
     return h.hexdigest()
 
 
+def _meta_checksum(meta) -> str:
+    return hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()
+
+
 def save_npz(path, fmt: str, version: int, arrays: dict, meta: dict, compress: bool = True) -> None:
     """An NPZ file of ``arrays`` (plain dtypes only) behind a JSON header: format tag, version, the array
-    names and their SHA-256 checksum, and ``meta``; written atomically."""
+    names, ``meta``, and SHA-256 checksums of the arrays and of ``meta``; written atomically."""
     names = list(arrays)
+    meta = _clean(meta)
     header = {"format": fmt, "version": version, "arrays": names, "checksum": _checksum(arrays, names),
-              "meta": meta}
+              "meta_checksum": _meta_checksum(meta), "meta": meta}
     buf = io.BytesIO()
     (np.savez_compressed if compress else np.savez)(buf, header=np.array(json.dumps(_clean(header))), **arrays)
     write_atomic(path, buf.getvalue())
@@ -131,9 +136,11 @@ def load_npz(path, fmt: str, version: int, label: str, names=None) -> tuple[dict
         raise ValueError(f"{where}: not a readable grainlab {label} ({type(e).__name__}: {e})") from None
     if header.get("version") != version:
         raise ValueError(f"{where}: format version {header.get('version')!r}, this grainlab reads version {version}")
-    if header.get("checksum") != _checksum(arrays, names):
+    meta = header.get("meta", {})
+    if header.get("checksum") != _checksum(arrays, names) or (
+            "meta_checksum" in header and header["meta_checksum"] != _meta_checksum(meta)):
         raise ValueError(f"{where}: checksum mismatch, the file is corrupted")
-    return arrays, header.get("meta", {})
+    return arrays, meta
 
 
 def save_sample(path, arrays: dict, meta: dict) -> None:
