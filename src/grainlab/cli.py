@@ -1,4 +1,5 @@
-"""Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``, ``resume``.
+"""Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``, ``resume``,
+``import``, ``export``.
 
 Bad input exits with status 2 and one line naming the option, the value and what is allowed.
 """
@@ -6,6 +7,7 @@ Bad input exits with status 2 and one line naming the option, the value and what
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from . import __version__
@@ -101,8 +103,58 @@ def build_parser() -> argparse.ArgumentParser:
                     help="Numba threads (default: those of the run; results do not depend on it)")
     rs.add_argument("--checkpoint-every", dest="checkpoint_every", type=_schema_value(SCHEMA["checkpoint_every"]),
                     default=None, metavar="FLOAT", help="wall-clock seconds between checkpoints [s] (default: the run's)")
+    from .formats import FORMATS, UNITS
+
+    im = sub.add_parser("import", help="turn a sphere packing from another code into a grainlab sample")
+    im.add_argument("file", metavar="FILE", help="the packing file")
+    im.add_argument("--format", required=True, choices=FORMATS, help="the file's format")
+    im.add_argument("--out", required=True, metavar="FILE.npz", help="sample file to write")
+    im.add_argument("--units", default="m", choices=tuple(UNITS), help="length unit of the file (default m)")
+    im.add_argument("--axis", default="z", choices=("x", "y", "z"),
+                    help="axial direction in the file, made grainlab's z (default z; YADE scripts often load along y)")
+    im.add_argument("--box", default=None, metavar="XLO,YLO,ZLO,XHI,YHI,ZHI",
+                    help="the box walls, in the file's units and axes (default: the file's box if it has one, "
+                         "else the bounding box of the spheres)")
+    im.add_argument("--density", type=float, default=2650.0, help="grain density [kg/m3] where the file has none "
+                    "(default 2650)")
+    im.add_argument("--overlap-tol", dest="overlap_tol", type=float, default=0.05,
+                    help="largest accepted overlap, sphere-sphere or sphere-wall, as a fraction of the smaller "
+                         "radius (default 0.05)")
+    ex = sub.add_parser("export", help="write a sample file or the state of a run folder in another code's format")
+    ex.add_argument("source", metavar="SAMPLE.npz|RUN_DIR", help="a sample file or a run folder (its last checkpoint)")
+    ex.add_argument("--format", required=True, choices=FORMATS, help="the format to write")
+    ex.add_argument("--out", required=True, metavar="FILE", help="file to write")
+    ex.add_argument("--units", default="m", choices=tuple(UNITS), help="length unit of the file (default m)")
+    ex.add_argument("--axis", default="z", choices=("x", "y", "z"), help="axial direction in the file (default z)")
     ap.commands = sub.choices
     return ap
+
+
+def _parse_box(text):
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        v = [float(x) for x in parts]
+    except ValueError:
+        v = []
+    if len(v) != 6 or not all(map(math.isfinite, v)):
+        raise ValueError(f"--box = {text!r}: must be six numbers xlo,ylo,zlo,xhi,yhi,zhi")
+    return v[:3], v[3:]
+
+
+def _exchange(args) -> int:
+    import json
+
+    from . import experiments
+
+    if args.command == "import":
+        meta = experiments.import_packing(args.file, args.format, args.out, args.units, args.axis,
+                                          _parse_box(args.box), args.density, args.overlap_tol)
+        print(json.dumps({"sample": args.out, "n": meta["n"], **meta["imported"]}))
+    else:
+        print(json.dumps(experiments.export_packing(args.source, args.format, args.out, args.units, args.axis)))
+    return 0
 
 
 def _set_threads(threads) -> None:
@@ -203,6 +255,8 @@ def main(argv=None) -> int:
             return _experiment(args)
         elif args.command == "resume":
             return _resume(args)
+        elif args.command in ("import", "export"):
+            return _exchange(args)
     except ValueError as e:
         sys.stderr.write(f"grainlab: error: {e}\n")
         return 2

@@ -27,10 +27,11 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
-from . import __version__, checkpoint, config, measure, packing, preparation, psd, report, results
+from . import __version__, checkpoint, config, formats, measure, packing, preparation, psd, report, results
 from .law import ContactLaw
 from .simulation import SimulationError
 from .triaxial import COLUMNS, Triaxial
+from .walls import box as box_walls
 
 
 def law_of(cfg: dict) -> ContactLaw:
@@ -486,3 +487,72 @@ def _outcome(tx, sim, steps0, seconds) -> dict:
             "final": dict(zip(COLUMNS, h.rows[-1])) if len(h) else {},
             "max_dilatancy": float(np.nanmax(dil)) if dil.size else math.nan,
             "steps": sim.step_count - steps0, "wall_clock_s": seconds, "rows": len(h)}
+
+
+def _check_exchange(fmt: str, units: str, axis: str, out: Path) -> None:
+    if fmt not in formats.FORMATS:
+        raise ValueError(f"--format = {fmt!r}: must be one of {', '.join(formats.FORMATS)}")
+    if units not in formats.UNITS:
+        raise ValueError(f"--units = {units!r}: must be one of {', '.join(formats.UNITS)}")
+    if axis not in ("x", "y", "z"):
+        raise ValueError(f"--axis = {axis!r}: must be x, y or z")
+    if not out.parent.is_dir():
+        raise ValueError(f"--out {str(out)!r}: folder {str(out.parent)!r} does not exist")
+
+
+def import_packing(file, fmt: str, out, units: str = "m", axis: str = "z", box=None, density: float = 2650.0,
+                   overlap_tol: float = 0.05) -> dict:
+    """A grainlab sample (``out``, the file ``grainlab triaxial --sample`` takes) from a packing written by
+    another code (:mod:`grainlab.formats`). ``units``: the file's length unit; ``axis``: its axial direction
+    (made z); ``box``: (lo, hi) in the file's units and axes, or None for the file's box if it has one, else
+    the spheres' bounding box. Returns the sample's metadata."""
+    _check_exchange(fmt, units, axis, Path(out))
+    from .validate import check_number
+
+    density = check_number("--density", density, 0.0, None, lo_open=True)
+    overlap_tol = check_number("--overlap-tol", overlap_tol, 0.0, 1.0)
+    out = Path(out)
+    scale = formats.UNITS[units]
+    raw = formats.READERS[fmt](file, scale)
+    if box is not None:
+        raw.box = tuple(np.array([formats.to_metres(repr(float(v)), scale) for v in b]) for b in box)
+        where = "given"
+    elif raw.box is not None:
+        where = "file"
+    else:
+        raw.box = (np.min(raw.pos - raw.radius[:, None], axis=0), np.max(raw.pos + raw.radius[:, None], axis=0))
+        where = "bounding box of the spheres"
+    p = formats.to_grainlab(raw, axis)
+    formats.check(file, p, p.box, overlap_tol)
+    rho = p.density if p.density is not None else np.full(p.n, density)
+    if np.any(~(rho > 0)):
+        b = int(np.argmax(~(rho > 0)))
+        raise formats.FormatError(f"{str(file)!r}: row {int(p.rows[b])}: density {rho[b]!r}: must be > 0")
+    walls = box_walls(*p.box)
+    arrays = dict(zip(results.SAMPLE_ARRAYS, (p.pos, p.radius, rho, walls.point, walls.normal)))
+    meta = {"grainlab": __version__, "imported": {"file": str(Path(file).resolve()), "sha256": _sha256(file),
+                                                  "format": fmt, "units": units, "axis": axis, "box": where,
+                                                  "overlap_tol": overlap_tol}, "n": p.n}
+    results.save_sample(out, arrays, meta)
+    return meta
+
+
+def export_packing(source, fmt: str, out, units: str = "m", axis: str = "z") -> dict:
+    """Write a sample file or the last state of a run folder (its checkpoint) in format ``fmt``."""
+    _check_exchange(fmt, units, axis, Path(out))
+    source, out = Path(source), Path(out)
+    if source.is_dir():
+        latest = checkpoint.read_latest(source)
+        if latest is None:
+            raise ValueError(f"run {str(source)!r}: has no checkpoint to export")
+        sim = latest[0].sim
+        pos, radius, density = sim.particles.pos, sim.particles.radius, sim.particles.mass / sim.particles.volume()
+        point = sim.walls.point
+    else:
+        arrays, _ = results.load_sample(source)
+        pos, radius, density, point = arrays["pos"], arrays["radius"], arrays["density"], arrays["wall_point"]
+    lo = np.array([point[2 * k, k] for k in range(3)])
+    hi = np.array([point[2 * k + 1, k] for k in range(3)])
+    p = formats.from_grainlab(formats.Packing(pos, radius, density, (lo, hi)), axis)
+    formats.write_packing(out, fmt, p, formats.UNITS[units])
+    return {"out": str(out), "format": fmt, "n": p.n, "units": units, "axis": axis}

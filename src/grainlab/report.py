@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .formats import vtk_points
 from .results import read_csv_rows, write_atomic
 from .triaxial import COLUMNS
 
@@ -18,26 +19,8 @@ def write_vtk(path, sim) -> None:
     """Legacy binary VTK unstructured grid of the bodies: points, one vertex cell each, and point data
     radius, diameter, id and velocity (SI). Open in ParaView and glyph spheres scaled by ``diameter``."""
     p = sim.particles
-    n = p.n
-    buf = io.BytesIO()
-    buf.write(b"# vtk DataFile Version 3.0\ngrainlab bodies\nBINARY\nDATASET UNSTRUCTURED_GRID\n")
-    buf.write(f"POINTS {n} double\n".encode())
-    buf.write(p.pos.astype(">f8").tobytes())
-    buf.write(f"\nCELLS {n} {2 * n}\n".encode())
-    buf.write(np.column_stack([np.ones(n), np.arange(n)]).astype(">i4").tobytes())
-    buf.write(f"\nCELL_TYPES {n}\n".encode())
-    buf.write(np.ones(n, dtype=">i4").tobytes())  # VTK_VERTEX
-    buf.write(f"\nPOINT_DATA {n}\n".encode())
-    for name, values in (("radius", p.radius), ("diameter", 2.0 * p.radius)):
-        buf.write(f"SCALARS {name} double 1\nLOOKUP_TABLE default\n".encode())
-        buf.write(values.astype(">f8").tobytes())
-        buf.write(b"\n")
-    buf.write(b"SCALARS id int 1\nLOOKUP_TABLE default\n")
-    buf.write(p.id.astype(">i4").tobytes())
-    buf.write(b"\nVECTORS velocity double\n")
-    buf.write(p.vel.astype(">f8").tobytes())
-    buf.write(b"\n")
-    write_atomic(path, buf.getvalue())
+    data = {"radius": p.radius, "diameter": 2.0 * p.radius, "id": p.id, "velocity": p.vel}
+    write_atomic(path, vtk_points(p.pos, data, "UNSTRUCTURED_GRID"))
 
 
 def _figure():

@@ -1,0 +1,503 @@
+"""Sphere packings in the formats of other codes: read, check, write.
+
+| format          | file                                                                                   |
+|---|---|
+| `table`         | columns x y z r (CSV or whitespace; optional header naming them; `#` comments)          |
+| `yade`          | YADE ``export.text`` / ``export.textExt``: ``#format x_y_z_r`` (or ``x_y_z_r_matId``)  |
+| `liggghts-data` | LIGGGHTS/LAMMPS data file, ``atom_style granular`` (sphere): id type diameter density x y z |
+| `liggghts-dump` | LIGGGHTS/LAMMPS dump (``dump custom``): ``ITEM: ATOMS`` with x y z and radius or diameter; the last frame |
+| `vtk`           | legacy VTK (ASCII or binary) POLYDATA or UNSTRUCTURED_GRID with point data ``radius`` (or ``diameter``); ``.vtu`` through meshio |
+
+A :class:`Packing` keeps, for each body, the line of the file it came from, so that every error names
+the file, the row and the problem. Units: a file's lengths are in ``units`` (m, cm, mm or µm); the
+conversion shifts the decimal point of the numbers as written (exact decimal arithmetic), and numbers
+are written as the shortest decimal that reads back to the same double (``repr``). So a text round
+trip, export then import, gives back the same doubles in any unit; binary VTK does in metres, and to
+within an ulp in other units.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from dataclasses import dataclass
+from decimal import Decimal
+from pathlib import Path
+
+import numpy as np
+
+from .results import write_atomic
+
+FORMATS = ("table", "yade", "liggghts-data", "liggghts-dump", "vtk")
+UNITS = {"m": Decimal(1), "cm": Decimal("0.01"), "mm": Decimal("0.001"), "um": Decimal("0.000001")}  # m per unit
+
+
+@dataclass
+class Packing:
+    """Spheres: centres ``pos`` [n, 3] and radii ``radius`` [n] (m); ``density`` [n] kg/m³ or None;
+    ``box`` (lo [3], hi [3]) from the file or None; ``rows`` [n]: file line (1-based) of each body."""
+
+    pos: np.ndarray
+    radius: np.ndarray
+    density: np.ndarray | None = None
+    box: tuple | None = None
+    rows: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return self.radius.shape[0]
+
+
+class FormatError(ValueError):
+    """A file that cannot be read as the stated format: the message names the file and the row."""
+
+
+def _err(path, row, problem) -> FormatError:
+    where = f"{str(path)!r}" + (f": row {row}" if row is not None else "")
+    return FormatError(f"{where}: {problem}")
+
+
+LENGTHS = {"x", "y", "z", "r", "radius", "diameter", "xlo", "xhi", "ylo", "yhi", "zlo", "zhi", "box bound"}
+
+
+def _number(path, row, text, what, scale: Decimal = UNITS["m"]) -> float:
+    """``text`` as a float; lengths (``what`` in :data:`LENGTHS`) converted to metres by ``scale``."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise _err(path, row, f"{what} = {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise _err(path, row, f"{what} = {text!r} is not finite")
+    return to_metres(text, scale) if what in LENGTHS else v
+
+
+def to_metres(text: str, scale: Decimal) -> float:
+    """A length written ``text`` in the unit ``scale`` (m per unit), in metres: the double nearest to the
+    exact decimal product."""
+    return float(text) if scale == 1 else float(Decimal(text) * scale)
+
+
+def _text(v: float, scale: Decimal = UNITS["m"]) -> str:
+    """A length in metres as the decimal of the file's unit that reads back to the same double."""
+    text = repr(float(v))
+    return text if scale == 1 else str(Decimal(text) / scale)
+
+
+def _lines(path) -> list[str]:
+    path = Path(path)
+    if not path.is_file():
+        raise _err(path, None, "no such file")
+    try:
+        return path.read_text().splitlines()
+    except UnicodeDecodeError:
+        raise _err(path, None, "not a text file") from None
+
+
+# -- readers -----------------------------------------------------------------------------------------
+def _read_columns(path, lines, names, first_row=0, scale=UNITS["m"]):
+    """Rows of whitespace/comma separated numbers whose columns ``names`` (index by name) are taken."""
+    data, rows = [], []
+    for k, line in enumerate(lines[first_row:], start=first_row + 1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        fields = re.split(r"[,\s]+", text)
+        need = max(names.values()) + 1
+        if len(fields) < need:
+            raise _err(path, k, f"{len(fields)} columns, {need} needed ({', '.join(names)})")
+        data.append([_number(path, k, fields[i], name, scale) for name, i in names.items()])
+        rows.append(k)
+    if not data:
+        raise _err(path, None, "no bodies")
+    return np.array(data, dtype=np.float64), np.array(rows)
+
+
+def read_table(path, scale: Decimal = UNITS["m"]) -> Packing:
+    lines = _lines(path)
+    names = {"x": 0, "y": 1, "z": 2, "r": 3}
+    start = 0
+    for k, line in enumerate(lines):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        fields = [f.lower() for f in re.split(r"[,\s]+", text)]
+        if not re.match(r"^[-+.\d]", fields[0]):  # a header
+            alias = {"radius": "r", "rad": "r"}
+            fields = [alias.get(f, f) for f in fields]
+            missing = [c for c in ("x", "y", "z", "r") if c not in fields]
+            if missing:
+                raise _err(path, k + 1, f"header {line.strip()!r} lacks column {', '.join(missing)} (x, y, z, r)")
+            names = {c: fields.index(c) for c in ("x", "y", "z", "r")}
+            start = k + 1
+        break
+    a, rows = _read_columns(path, lines, names, start, scale)
+    return Packing(a[:, :3], a[:, 3], rows=rows)
+
+
+def read_yade(path, scale: Decimal = UNITS["m"]) -> Packing:
+    lines = _lines(path)
+    fmt = "x_y_z_r"
+    for line in lines:
+        if line.startswith("#format"):
+            fmt = line.split()[1] if len(line.split()) > 1 else ""
+            break
+    known = {"x_y_z_r": 0, "x_y_z_r_matId": 0, "x_y_z_r_attrs": 0, "id_x_y_z_r_matId": 1}
+    if fmt not in known:
+        raise _err(path, 1, f"YADE format {fmt!r} is not one of {', '.join(known)}")
+    s = known[fmt]
+    a, rows = _read_columns(path, lines, {"x": s, "y": s + 1, "z": s + 2, "r": s + 3}, scale=scale)
+    return Packing(a[:, :3], a[:, 3], rows=rows)
+
+
+def read_liggghts_data(path, scale: Decimal = UNITS["m"]) -> Packing:
+    lines = _lines(path)
+    n, box = None, [None, None, None]
+    atoms = None
+    for k, line in enumerate(lines[1:], start=2):  # line 1 is a title
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        m = re.match(r"^(\d+)\s+atoms$", text)
+        if m:
+            n = int(m.group(1))
+        for axis, a in enumerate("xyz"):
+            m = re.match(rf"^(\S+)\s+(\S+)\s+{a}lo\s+{a}hi$", text)
+            if m:
+                box[axis] = (_number(path, k, m.group(1), f"{a}lo", scale),
+                             _number(path, k, m.group(2), f"{a}hi", scale))
+        if text.split()[0] == "Atoms":
+            atoms = k
+            break
+    if atoms is None:
+        raise _err(path, None, "no 'Atoms' section (a LIGGGHTS data file, atom_style granular)")
+    if n is None:
+        raise _err(path, None, "no 'N atoms' line in the header")
+    body, rows = [], []
+    for k in range(atoms, len(lines)):  # lines after the Atoms keyword (0-based index k is row k + 1)
+        text = lines[k].split("#", 1)[0].strip()
+        if not text:
+            if body:
+                break
+            continue
+        if re.match(r"^[A-Za-z]", text):
+            break  # the next section (Velocities, ...)
+        fields = text.split()
+        if len(fields) < 7:
+            raise _err(path, k + 1, f"{len(fields)} columns, 7 needed (id type diameter density x y z)")
+        body.append([_number(path, k + 1, f, w, scale) for f, w in zip(fields[:7], ("id", "type", "diameter",
+                                                                                     "density", "x", "y", "z"))])
+        rows.append(k + 1)
+    if len(body) != n:
+        raise _err(path, None, f"{len(body)} atoms in the Atoms section, the header says {n}")
+    a = np.array(body)
+    order = np.argsort(a[:, 0], kind="stable")  # by atom id
+    a, rows = a[order], np.array(rows)[order]
+    lohi = (np.array([b[0] for b in box]), np.array([b[1] for b in box])) if all(b is not None for b in box) else None
+    return Packing(a[:, 4:7], 0.5 * a[:, 2], density=a[:, 3], box=lohi, rows=rows)
+
+
+def read_liggghts_dump(path, scale: Decimal = UNITS["m"]) -> Packing:
+    lines = _lines(path)
+    starts = [k for k, line in enumerate(lines) if line.startswith("ITEM: TIMESTEP")]
+    if not starts:
+        raise _err(path, None, "no 'ITEM: TIMESTEP' (a LIGGGHTS dump file)")
+    k = starts[-1]
+    box, n, cols, first = None, None, None, None
+    while k < len(lines):
+        line = lines[k]
+        if line.startswith("ITEM: NUMBER OF ATOMS"):
+            n = int(_number(path, k + 2, lines[k + 1].strip(), "number of atoms"))
+        elif line.startswith("ITEM: BOX BOUNDS"):
+            b = [[_number(path, k + 2 + j, v, "box bound", scale) for v in lines[k + 1 + j].split()[:2]]
+                 for j in range(3)]
+            box = (np.array([r[0] for r in b]), np.array([r[1] for r in b]))
+        elif line.startswith("ITEM: ATOMS"):
+            cols = line.split()[2:]
+            first = k + 1
+            break
+        k += 1
+    if cols is None or n is None:
+        raise _err(path, None, "no 'ITEM: NUMBER OF ATOMS' and 'ITEM: ATOMS' in the last frame")
+    scaled = all(c in cols for c in ("xs", "ys", "zs")) and "x" not in cols
+    xyz = ("xs", "ys", "zs") if scaled else ("x", "y", "z")
+    size = "radius" if "radius" in cols else "diameter" if "diameter" in cols else None
+    missing = [c for c in xyz if c not in cols] + ([] if size else ["radius (or diameter)"])
+    if missing:
+        raise _err(path, first, f"ITEM: ATOMS lacks column {', '.join(missing)}")
+    names = {("x", "y", "z")[j]: cols.index(c) for j, c in enumerate(xyz)}
+    names[size] = cols.index(size)
+    if "id" in cols:
+        names["id"] = cols.index("id")
+    a, rows = _read_columns(path, lines[: first + n], names, first, UNITS["m"] if scaled else scale)
+    if a.shape[0] != n:
+        raise _err(path, None, f"{a.shape[0]} atoms in the last frame, its header says {n}")
+    pos = a[:, :3]
+    if scaled:
+        if box is None:
+            raise _err(path, None, "scaled coordinates (xs ys zs) without ITEM: BOX BOUNDS")
+        pos = box[0] + pos * (box[1] - box[0])
+    radius = a[:, 3] * (0.5 if size == "diameter" else 1.0)
+    if "id" in names:
+        order = np.argsort(a[:, 4], kind="stable")
+        pos, radius, rows = pos[order], radius[order], rows[order]
+    return Packing(pos, radius, box=box, rows=rows)
+
+
+_VTK_TYPES = {"float": ">f4", "double": ">f8", "int": ">i4", "long": ">i8", "vtktypeint64": ">i8",
+              "unsigned_int": ">u4", "short": ">i2", "unsigned_char": "u1", "char": "i1"}
+
+
+class _Tokens:
+    """Legacy VTK reader: whitespace tokens for ASCII files, raw big-endian blocks for binary ones."""
+
+    def __init__(self, data: bytes, binary: bool, path):
+        self.data, self.at, self.binary, self.path = data, 0, binary, path
+
+    def line(self) -> str:
+        end = self.data.find(b"\n", self.at)
+        end = len(self.data) if end < 0 else end
+        text = self.data[self.at:end].decode("ascii", errors="replace").strip()
+        self.at = end + 1
+        return text
+
+    def next_line(self) -> str | None:
+        while self.at < len(self.data):
+            text = self.line()
+            if text:
+                return text
+        return None
+
+    def values(self, count: int, vtype: str) -> np.ndarray:
+        dtype = np.dtype(_VTK_TYPES.get(vtype.lower(), ">f8"))
+        if self.binary:
+            size = count * dtype.itemsize
+            if self.at + size > len(self.data):
+                raise _err(self.path, None, "truncated binary data")
+            out = np.frombuffer(self.data, dtype=dtype, count=count, offset=self.at).astype(np.float64)
+            self.at += size
+            return out
+        out = []
+        while len(out) < count:
+            text = self.next_line()
+            if text is None:
+                raise _err(self.path, None, f"truncated: {count} values expected, {len(out)} found")
+            out.extend(text.split())
+        try:
+            return np.array(out[:count], dtype=np.float64)
+        except ValueError:
+            raise _err(self.path, None, "a value is not a number") from None
+
+
+def read_vtk(path, scale: Decimal = UNITS["m"]) -> Packing:
+    path = Path(path)
+    if not path.is_file():
+        raise _err(path, None, "no such file")
+    p = _read_vtu(path) if path.suffix.lower() == ".vtu" else _read_legacy_vtk(path)
+    if scale != 1:
+        p.pos = np.vectorize(lambda v: float(Decimal(repr(float(v))) * scale))(p.pos)
+        p.radius = np.vectorize(lambda v: float(Decimal(repr(float(v))) * scale))(p.radius)
+    return p
+
+
+def _read_legacy_vtk(path) -> Packing:
+    data = path.read_bytes()
+    if not data.startswith(b"# vtk DataFile"):
+        raise _err(path, 1, "not a legacy VTK file (first line '# vtk DataFile Version ...')")
+    t = _Tokens(data, False, path)
+    t.line()
+    t.line()  # title
+    mode = t.line().upper()
+    if mode not in ("ASCII", "BINARY"):
+        raise _err(path, 3, f"{mode!r}: must be ASCII or BINARY")
+    t.binary = mode == "BINARY"
+    dataset = t.line().split()
+    if len(dataset) < 2 or dataset[1] not in ("POLYDATA", "UNSTRUCTURED_GRID"):
+        raise _err(path, 4, "the dataset must be POLYDATA or UNSTRUCTURED_GRID")
+    pos, fields, n = None, {}, None
+    while (text := t.next_line()) is not None:
+        word = text.split()
+        key = word[0].upper()
+        if key == "POINTS":
+            n = int(word[1])
+            pos = t.values(3 * n, word[2]).reshape(n, 3)
+        elif key in ("VERTICES", "LINES", "POLYGONS", "TRIANGLE_STRIPS", "CELLS"):
+            mark = t.at
+            nxt = t.next_line() or ""
+            if nxt.upper().startswith("OFFSETS"):  # version 5: offsets and connectivity arrays
+                t.values(int(word[1]), nxt.split()[1])
+                conn = t.next_line() or ""
+                t.values(int(word[2]), conn.split()[1] if len(conn.split()) > 1 else "int")
+            else:
+                t.at = mark
+                t.values(int(word[2]), "int")
+        elif key == "METADATA":  # optional information, up to an empty line
+            while t.at < len(t.data) and t.line():
+                pass
+        elif key == "CELL_TYPES":
+            t.values(int(word[1]), "int")
+        elif key in ("POINT_DATA", "CELL_DATA"):
+            if key == "CELL_DATA":
+                break  # radii are point data
+        elif key == "SCALARS":
+            ncomp = int(word[3]) if len(word) > 3 else 1
+            nxt = t.next_line()
+            if not nxt.upper().startswith("LOOKUP_TABLE"):
+                raise _err(path, None, f"SCALARS {word[1]}: LOOKUP_TABLE line expected")
+            fields[word[1]] = t.values(ncomp * n, word[2]).reshape(n, ncomp)
+        elif key in ("VECTORS", "NORMALS"):
+            fields[word[1]] = t.values(3 * n, word[2]).reshape(n, 3)
+        elif key == "FIELD":
+            for _ in range(int(word[2])):
+                name, ncomp, ntup, vtype = t.next_line().split()[:4]
+                fields[name] = t.values(int(ncomp) * int(ntup), vtype).reshape(int(ntup), int(ncomp))
+        else:
+            raise _err(path, None, f"unsupported VTK keyword {key!r}")
+    if pos is None:
+        raise _err(path, None, "no POINTS")
+    return Packing(pos, _radius_field(path, fields, n), rows=np.arange(1, n + 1))
+
+
+def _radius_field(path, fields: dict, n: int) -> np.ndarray:
+    lower = {k.lower(): v for k, v in fields.items()}
+    for name, factor in (("radius", 1.0), ("radii", 1.0), ("diameter", 0.5)):
+        if name in lower and lower[name].shape == (n, 1):
+            return lower[name][:, 0] * factor
+        if name in lower:
+            raise _err(path, None, f"point data {name!r} has {lower[name].shape[1]} components, 1 expected")
+    raise _err(path, None, f"no point data 'radius' (or 'diameter'); found {', '.join(fields) or 'none'}")
+
+
+def _read_vtu(path) -> Packing:
+    import meshio
+
+    try:
+        mesh = meshio.read(path)
+    except Exception as e:  # meshio raises many types for a bad file
+        raise _err(path, None, f"not a readable VTU file ({type(e).__name__}: {e})") from None
+    n = mesh.points.shape[0]
+    fields = {k: np.asarray(v, dtype=np.float64).reshape(n, -1) for k, v in mesh.point_data.items()}
+    return Packing(np.asarray(mesh.points, dtype=np.float64), _radius_field(path, fields, n),
+                   rows=np.arange(1, n + 1))
+
+
+READERS = {"table": read_table, "yade": read_yade, "liggghts-data": read_liggghts_data,
+           "liggghts-dump": read_liggghts_dump, "vtk": read_vtk}
+
+
+# -- writers -----------------------------------------------------------------------------------------
+def _rows(a: np.ndarray) -> str:
+    return "\n".join(" ".join(repr(float(v)) for v in r) for r in a) + "\n"
+
+
+def write_packing(path, fmt: str, p: Packing, scale: Decimal = UNITS["m"]) -> None:
+    """Write ``p`` (SI) in format ``fmt``, lengths in the unit ``scale`` (m per unit); the box and the
+    density go where the format has a place for them."""
+    n = p.n
+    lo, hi = p.box if p.box is not None else (np.min(p.pos - p.radius[:, None], axis=0),
+                                               np.max(p.pos + p.radius[:, None], axis=0))
+    density = p.density if p.density is not None else np.full(n, 2650.0)
+
+    def rows(*cols):
+        return "\n".join(" ".join(v for v in r) for r in zip(*cols)) + "\n"
+
+    xyz = [[_text(v, scale) for v in p.pos[:, k]] for k in range(3)]
+    r = [_text(v, scale) for v in p.radius]
+    if fmt == "table":
+        text = "x,y,z,r\n" + rows(*xyz, r).replace(" ", ",")
+    elif fmt == "yade":
+        text = "#format x_y_z_r\n# grainlab export\n" + rows(*xyz, r)
+    elif fmt == "liggghts-data":
+        head = ["LIGGGHTS data file (atom_style granular) written by grainlab", "", f"{n} atoms", "1 atom types", ""]
+        head += [f"{_text(lo[k], scale)} {_text(hi[k], scale)} {a}lo {a}hi" for k, a in enumerate("xyz")]
+        ids = [str(k + 1) for k in range(n)]
+        body = rows(ids, ["1"] * n, [_text(2.0 * v, scale) for v in p.radius], [repr(float(v)) for v in density], *xyz)
+        text = "\n".join(head) + "\n\nAtoms\n\n" + body
+    elif fmt == "liggghts-dump":
+        head = ["ITEM: TIMESTEP", "0", "ITEM: NUMBER OF ATOMS", str(n), "ITEM: BOX BOUNDS ff ff ff"]
+        head += [f"{_text(lo[k], scale)} {_text(hi[k], scale)}" for k in range(3)]
+        head.append("ITEM: ATOMS id type x y z radius")
+        text = "\n".join(head) + "\n" + rows([str(k + 1) for k in range(n)], ["1"] * n, *xyz, r)
+    elif fmt == "vtk":
+        def unit(a):
+            return a if scale == 1 else np.vectorize(lambda v: float(Decimal(repr(float(v))) / scale))(a)
+
+        write_atomic(path, vtk_points(unit(p.pos), {"radius": unit(p.radius), "diameter": unit(2.0 * p.radius)}))
+        return
+    else:
+        raise ValueError(f"--format = {fmt!r}: must be one of {', '.join(FORMATS)}")
+    write_atomic(path, text.encode())
+
+
+def vtk_points(pos: np.ndarray, point_data: dict, dataset: str = "POLYDATA", title: str = "grainlab bodies") -> bytes:
+    """Legacy binary VTK file of points, one vertex cell each, with point data (name → [n] or [n, 3],
+    float or int arrays); ``dataset`` POLYDATA or UNSTRUCTURED_GRID."""
+    n = pos.shape[0]
+    buf = io.BytesIO()
+    buf.write(f"# vtk DataFile Version 3.0\n{title}\nBINARY\nDATASET {dataset}\n".encode())
+    buf.write(f"POINTS {n} double\n".encode())
+    buf.write(np.ascontiguousarray(pos, dtype=">f8").tobytes())
+    cells = np.column_stack([np.ones(n), np.arange(n)]).astype(">i4").tobytes()
+    if dataset == "POLYDATA":
+        buf.write(f"\nVERTICES {n} {2 * n}\n".encode() + cells)
+    else:
+        buf.write(f"\nCELLS {n} {2 * n}\n".encode() + cells)
+        buf.write(f"\nCELL_TYPES {n}\n".encode() + np.ones(n, dtype=">i4").tobytes())  # VTK_VERTEX
+    buf.write(f"\nPOINT_DATA {n}\n".encode())
+    for name, values in point_data.items():
+        values = np.asarray(values)
+        integer = np.issubdtype(values.dtype, np.integer)
+        kind, dtype = ("int", ">i4") if integer else ("double", ">f8")
+        if values.ndim == 2:
+            buf.write(f"VECTORS {name} {kind}\n".encode())
+        else:
+            buf.write(f"SCALARS {name} {kind} 1\nLOOKUP_TABLE default\n".encode())
+        buf.write(np.ascontiguousarray(values, dtype=dtype).tobytes())
+        buf.write(b"\n")
+    return buf.getvalue()
+
+
+# -- checks and conversion -----------------------------------------------------------------------------
+def to_grainlab(p: Packing, axis: str = "z") -> Packing:
+    """Turn the axial direction ``axis`` of a file into grainlab's z, by the cyclic permutation of the
+    axes (a rotation) that takes it there."""
+    perm = {"x": [1, 2, 0], "y": [2, 0, 1], "z": [0, 1, 2]}[axis]
+    box = None if p.box is None else (p.box[0][perm], p.box[1][perm])
+    return Packing(p.pos[:, perm], p.radius, p.density, box, p.rows)
+
+
+def from_grainlab(p: Packing, axis: str = "z") -> Packing:
+    """The inverse of :func:`to_grainlab`."""
+    inv = {"x": [2, 0, 1], "y": [1, 2, 0], "z": [0, 1, 2]}[axis]
+    box = None if p.box is None else (p.box[0][inv], p.box[1][inv])
+    return Packing(p.pos[:, inv], p.radius, p.density, box, p.rows)
+
+
+def check(path, p: Packing, box, overlap_tol: float) -> None:
+    """Radii > 0; every sphere inside ``box`` (lo, hi), its walls penetrated by at most ``overlap_tol``
+    of the radius; no two spheres overlapping by more than ``overlap_tol`` of the smaller radius."""
+    from .broadphase import neighbour_pairs
+
+    rows = p.rows if p.rows is not None else np.arange(1, p.n + 1)
+    bad = np.nonzero(~(p.radius > 0))[0]
+    if bad.size:
+        raise _err(path, int(rows[bad[0]]), f"radius {float(p.radius[bad[0]])!r} m: must be > 0")
+    lo, hi = box
+    if np.any(hi <= lo):
+        raise FormatError(f"{str(path)!r}: box {lo.tolist()} .. {hi.tolist()} m is empty")
+    slack = overlap_tol * p.radius[:, None]
+    out = (p.pos - p.radius[:, None] < lo - slack) | (p.pos + p.radius[:, None] > hi + slack)
+    if out.any():
+        b, k = np.argwhere(out)[0]
+        raise _err(path, int(rows[b]), f"sphere at {p.pos[b].tolist()} (radius {float(p.radius[b])!r}) m leaves the "
+                                       f"box along {'xyz'[k]} [{float(lo[k])!r}, {float(hi[k])!r}] by more than "
+                                       f"{overlap_tol:g} of its radius")
+    pi, pj = neighbour_pairs(p.pos, p.radius, 1e-12 * float(p.radius.mean()))
+    if pi.size:
+        d = np.linalg.norm(p.pos[pi] - p.pos[pj], axis=1)
+        ratio = (p.radius[pi] + p.radius[pj] - d) / np.minimum(p.radius[pi], p.radius[pj])
+        k = int(np.argmax(ratio))
+        if ratio[k] > overlap_tol:
+            raise _err(path, int(rows[pi[k]]), f"sphere overlaps the sphere of row {int(rows[pj[k]])} by "
+                                               f"{ratio[k]:.3g} of the smaller radius: more than the tolerance "
+                                               f"{overlap_tol:g} (--overlap-tol)")
