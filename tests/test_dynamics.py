@@ -278,3 +278,26 @@ def test_fixed_time_step_above_the_estimate_of_new_contacts_stops_the_run():
     with pytest.raises(gl.SimulationError, match=r"fixed time step dt = .* exceeds the critical estimate"):
         sim.run(100000)  # the wall contact (twice as stiff) enters the list before the sphere lands
     assert p.pos[0, 2] > r  # stopped before touching
+
+
+def test_evaluate_forces_gives_the_forces_of_the_next_step_and_changes_no_state(confined_packing):
+    import copy
+
+    a = copy.deepcopy(confined_packing)
+    a.particles.vel[:] = 0.0
+    a.particles.omega[:] = 0.0
+    a.contacts.fs[:] = 0.0  # a state read from a file: at rest, no history
+    a.contacts.mom[:] = 0.0
+    a.contacts.wfs[:] = 0.0
+    a.contacts.wmom[:] = 0.0
+    a.contacts.f[:] = 0.0
+    b = copy.deepcopy(a)
+    before = [x.copy() for x in (a.particles.pos, a.contacts.fs, a.contacts.wfs, a.contacts.mom)]
+    steps = a.step_count
+    a.evaluate_forces()
+    for x, y in zip(before, (a.particles.pos, a.contacts.fs, a.contacts.wfs, a.contacts.mom)):
+        np.testing.assert_array_equal(x, y)
+    assert a.step_count == steps and np.abs(a.walls.force).max() > 0
+    b.step()  # the step computes the same forces from the same state
+    np.testing.assert_array_equal(a.contacts.f, b.contacts.f)
+    np.testing.assert_array_equal(a.walls.force, b.walls.force)

@@ -212,3 +212,22 @@ def test_yade_reads_our_export_and_we_read_yades(sample, tmp_path):
     p = formats.read_yade(tmp_path / "theirs.txt")
     np.testing.assert_allclose(p.pos, a["pos"], rtol=5e-6)  # YADE's export.text prints 6 significant digits
     np.testing.assert_allclose(p.radius, a["radius"], rtol=5e-6)
+
+
+@pytest.mark.peers
+def test_the_same_drained_compression_in_grainlab_and_yade(tmp_path):
+    """300 equal spheres at 400 kPa, I = 1e-3 (10× the quasi-static default, to keep it short), to 2 %:
+    q within 2 % of the peer's peak and εv within 0.05 % (the issue's bounds; measured 0.3 % and 0.003 %)."""
+    if shutil.which("yade") is None:
+        pytest.skip("YADE is not installed (apt-get install yade)")
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "compare_triaxial", Path(__file__).parents[1] / "benchmarks" / "peers" / "compare_triaxial.py")
+    compare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compare)
+    report = compare.main(["--out", str(tmp_path), "--n", "300", "--porosity", "0.44", "--inertial-number", "1e-3"])
+    d = report["differences"]["yade"]
+    assert d["max_dq_over_peak_q"] < 0.02 and d["max_dev"] < 5e-4
+    assert (tmp_path / "comparison.png").read_bytes()[:4] == b"\x89PNG"

@@ -208,6 +208,18 @@ class Simulation:
             self._needs_wall_rebuild = bool(shift > 0.5 * self.skin)  # done at the start of the next step, so
             # that the outputs of this one stay readable by the measurements
 
+    def evaluate_forces(self) -> None:
+        """Fill the force outputs (``contacts.f``, ``contacts.c``, the wall totals) for the current state
+        without advancing it: the contact history is left as it is. For bodies at rest these are the
+        forces the next step computes, so that a sample read from a file can be measured before it moves."""
+        p, w, c, law = self.particles, self.walls, self.contacts, self.law
+        interaction.sphere_sphere(p.pos, p.vel, p.omega, p.radius, c.pi, c.pj, c.fs.copy(), c.mom.copy(), c.f, c.c,
+                                  law.emod, law.kn_ks, law.mu, law.mu_r, self.dt, self.max_overlap)
+        interaction.sphere_wall(p.pos, p.vel, p.omega, p.radius, c.wp, c.ww, c.wfs.copy(), c.wmom.copy(), c.wf, c.wc,
+                                c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r, law.emod, law.kn_ks, self.dt,
+                                self.max_overlap)
+        interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
+
     def run(self, steps: int, callback=None, every: int = 1) -> None:
         """Advance ``steps`` steps; ``callback(sim)`` is called every ``every`` steps."""
         steps = int(check_number("steps", steps, 0, None))

@@ -1,0 +1,159 @@
+"""The same drained triaxial compression in grainlab and its peers (YADE; LIGGGHTS when its driver exists),
+on one packing exported by grainlab: six frictionless walls, the paper's law (Table 3), σ3 = 400 kPa,
+the same strain rate and time step, no contact history at the start in any code.
+
+    python benchmarks/peers/compare_triaxial.py --out DIR [--n 1000] [--inertial-number 1e-4]
+                                                [--axial-strain 0.02] [--sample FILE] [--threads 2]
+
+Writes DIR/case/ (packing.csv, case.json), DIR/history-<code>.csv in grainlab's columns,
+DIR/comparison.png (q–εa and εv–εa) and DIR/comparison.json, and prints the largest differences:
+max |Δq| over the peer's peak q, and max |Δεv| (strain), up to the axial strain target.
+The packing is monodisperse: YADE's contact stiffness then equals Eq. 3 exactly (README.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from grainlab import config, experiments, formats, preparation, results
+from grainlab.triaxial import COLUMNS, Triaxial
+
+HERE = Path(__file__).resolve().parent
+
+
+def make_case(sample, folder: Path, inertial_number: float, axial_strain: float, record_every: float):
+    """The grainlab test and the case files the peers read."""
+    arrays, _ = results.load_sample(sample)
+    law = experiments.law_of(config.resolve())
+    sim = preparation.sample_simulation(arrays, law)  # frictionless walls
+    sim.dt = 0.9 * sim.dt  # fixed for every code: 0.72 of the critical estimate at the start
+    sim.evaluate_forces()  # the wall stresses of the packing, at rest and without contact history
+    tx = Triaxial(sim, "drained-compression", 400e3, inertial_number=inertial_number, record_every=record_every)
+    folder.mkdir(parents=True, exist_ok=True)
+    w = sim.walls
+    lo = [float(w.point[w.index(f"{a}-"), k]) for k, a in enumerate("xyz")]
+    hi = [float(w.point[w.index(f"{a}+"), k]) for k, a in enumerate("xyz")]
+    formats.write_packing(folder / "packing.csv", "table", formats.Packing(sim.particles.pos, sim.particles.radius))
+    density = float(sim.particles.mass[0] / sim.particles.volume()[0])
+    case = {"box_lo": lo, "box_hi": hi, "emod": law.emod, "kn_ks": law.kn_ks, "mu": law.mu, "mu_r": law.mu_r,
+            "density": density, "dt": sim.dt, "damping": sim.damping, "strain_rate": tx.strain_rate, "sigma3": 400e3,
+            "axial_strain": axial_strain, "record_every": record_every, "servo_gain": 0.5, "servo_integral": 0.01,
+            "servo_vmax": tx.servo.vmax, "n": sim.particles.n}
+    (folder / "case.json").write_text(json.dumps(case, indent=1) + "\n")
+    return tx, case
+
+
+def run_grainlab(tx, case, out: Path) -> dict:
+    t0 = time.perf_counter()
+    steps0 = tx.sim.step_count
+    tx.run(case["axial_strain"])
+    seconds = time.perf_counter() - t0
+    results.write_csv(out, COLUMNS, tx.history.rows)
+    steps = tx.sim.step_count - steps0
+    return {"code": "grainlab", "steps": steps, "seconds": seconds, "seconds_per_step": seconds / steps}
+
+
+def run_yade(case_dir: Path, out: Path, threads: int) -> dict | None:
+    if shutil.which("yade") is None:
+        print("YADE not installed (apt-get install -y yade): skipped", file=sys.stderr)
+        return None
+    r = subprocess.run(["yade", f"-j{threads}", "-n", "-x", str(HERE / "yade_triaxial.py"), str(case_dir), str(out)],
+                       capture_output=True, text=True)
+    if r.returncode != 0 or not out.exists():
+        raise RuntimeError(f"YADE failed:\n{r.stderr[-3000:]}")
+    return json.loads(Path(str(out) + ".json").read_text())
+
+
+def read(path: Path) -> dict:
+    rows = results.read_csv_rows(path, "history")
+    return {k: np.array([float(r[k]) if r[k] else np.nan for r in rows]) for k in ("axial_strain", "q_kPa",
+                                                                                   "volumetric_strain")}
+
+
+def compare(histories: dict, limit: float) -> dict:
+    ref = histories["grainlab"]
+    keep = ref["axial_strain"] <= limit + 1e-12
+    out = {}
+    for code, h in histories.items():
+        if code == "grainlab":
+            continue
+        order = np.argsort(h["axial_strain"])
+        q = np.interp(ref["axial_strain"][keep], h["axial_strain"][order], h["q_kPa"][order])
+        ev = np.interp(ref["axial_strain"][keep], h["axial_strain"][order], h["volumetric_strain"][order])
+        out[code] = {"max_dq_over_peak_q": float(np.max(np.abs(ref["q_kPa"][keep] - q)) / float(np.max(np.abs(q)))),
+                     "max_dev": float(np.max(np.abs(ref["volumetric_strain"][keep] - ev))),
+                     "peak_q_kPa": float(np.max(q)), "grainlab_peak_q_kPa": float(np.max(ref["q_kPa"][keep]))}
+    return out
+
+
+def plot(histories: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    for code, h in histories.items():
+        a.plot(100 * h["axial_strain"], h["q_kPa"], label=code)
+        b.plot(100 * h["axial_strain"], 100 * h["volumetric_strain"], label=code)
+    a.set(xlabel="axial strain εa (%)", ylabel="q (kPa)")
+    b.set(xlabel="axial strain εa (%)", ylabel="volumetric strain εv (%, contraction > 0)")
+    a.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--porosity", type=float, default=0.40)
+    ap.add_argument("--porosity-tol", type=float, default=0.01,
+                    help="monodisperse packings jump between porosities as the friction changes")
+    ap.add_argument("--inertial-number", type=float, default=1e-4)
+    ap.add_argument("--axial-strain", type=float, default=0.02)
+    ap.add_argument("--record-every", type=float, default=5e-4)
+    ap.add_argument("--sample", default=None, help="a monodisperse sample file (default: prepared here)")
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sample = args.sample
+    if sample is None:
+        sample = out / "sample.npz"
+        if not sample.exists():
+            cfg = config.resolve(overrides={"n": args.n, "size_ratio": 1.0, "porosity": args.porosity, "p0": 400e3,
+                                            "porosity_tol": args.porosity_tol})
+            experiments.save_prepared(cfg, sample)
+    import numba
+
+    numba.set_num_threads(args.threads)
+    tx, case = make_case(sample, out / "case", args.inertial_number, args.axial_strain, args.record_every)
+    timing = [run_grainlab(tx, case, out / "history-grainlab.csv")]
+    yade = run_yade(out / "case", out / "history-yade.csv", args.threads)
+    histories = {"grainlab": read(out / "history-grainlab.csv")}
+    if yade is not None:
+        timing.append(yade)
+        histories["yade"] = read(out / "history-yade.csv")
+    print("LIGGGHTS: no driver yet (see benchmarks/peers/README.md): skipped", file=sys.stderr)
+    report = {"case": case, "timing": timing, "differences": compare(histories, args.axial_strain)}
+    plot(histories, out / "comparison.png")
+    (out / "comparison.json").write_text(json.dumps(report, indent=1) + "\n")
+    for code, d in report["differences"].items():
+        print(f"{code}: max |Δq| = {100 * d['max_dq_over_peak_q']:.2f} % of its peak q, "
+              f"max |Δεv| = {100 * d['max_dev']:.4f} % (up to εa = {100 * args.axial_strain:g} %)")
+    for t in timing:
+        print(f"{t['code']}: {t['steps']} steps, {1e3 * t['seconds_per_step']:.3f} ms/step")
+    return report
+
+
+if __name__ == "__main__":
+    main()
