@@ -47,7 +47,9 @@ def test_export_then_import_gives_back_the_same_doubles(sample, tmp_path, fmt, u
     else:
         np.testing.assert_array_equal(b["pos"], a["pos"])
         np.testing.assert_array_equal(b["radius"], a["radius"])
-    if fmt.startswith("liggghts"):  # formats that carry the box
+    if fmt == "vtk" and units != "m":  # the box comes back too (a comment, a field, or the format's own)
+        np.testing.assert_allclose(b["wall_point"], a["wall_point"], rtol=4.5e-16, atol=0)
+    else:
         np.testing.assert_array_equal(b["wall_point"], a["wall_point"])
     if fmt == "liggghts-data":  # and the density
         np.testing.assert_array_equal(b["density"], a["density"])
@@ -60,7 +62,6 @@ def test_the_axial_direction_of_the_file_becomes_z(tmp_path):
     experiments.import_packing(f, "yade", tmp_path / "s.npz", units="m", axis="y")
     a, _ = results.load_sample(tmp_path / "s.npz")
     np.testing.assert_array_equal(a["pos"], [[0.002, 0.001, 0.005], [0.002, 0.004, 0.001]])  # (x,y,z) → (z,x,y)
-    assert np.linalg.det(np.eye(3)[[2, 0, 1]]) == 1.0  # a rotation, not a mirror
 
 
 def test_vtk_polydata_is_read_by_vtk_itself_and_vtk_files_of_others_are_read(sample, tmp_path):
@@ -102,6 +103,34 @@ def test_vtk_polydata_is_read_by_vtk_itself_and_vtk_files_of_others_are_read(sam
     np.testing.assert_allclose(p.pos, a["pos"], rtol=1e-10)
     import meshio
 
+    # VTK 9 puts CELL_DATA first and METADATA (component names) after arrays; both are skipped
+    cell = vtk.vtkIntArray()
+    cell.SetName("cell_id")
+    verts = vtk.vtkCellArray()
+    for k in range(60):
+        verts.InsertNextCell(1)
+        verts.InsertCellPoint(k)
+        cell.InsertNextValue(k)
+    poly.SetVerts(verts)
+    poly.GetCellData().AddArray(cell)
+    named = vtk.vtkDoubleArray()
+    named.SetName("velocity")
+    named.SetNumberOfComponents(3)
+    for c, label in enumerate("xyz"):
+        named.SetComponentName(c, label)
+    for _ in range(60):
+        named.InsertNextTuple3(1.0, 2.0, 3.0)
+    poly.GetPointData().AddArray(named)
+    poly.GetPointData().AddArray(radii)
+    for binary in (False, True):
+        writer.SetFileName(str(tmp_path / "full.vtk"))
+        writer.SetFileTypeToBinary() if binary else writer.SetFileTypeToASCII()
+        writer.Write()
+        text = (tmp_path / "full.vtk").read_bytes()
+        assert b"CELL_DATA" in text and b"METADATA" in text
+        assert text.index(b"CELL_DATA") < text.index(b"POINT_DATA")
+        p = formats.read_vtk(tmp_path / "full.vtk")
+        np.testing.assert_allclose(p.radius, a["radius"], rtol=0 if binary else 1e-10)
     mesh = meshio.Mesh(a["pos"], [("vertex", np.arange(60)[:, None])], point_data={"diameter": 2 * a["radius"]})
     for name in ("m.vtk", "m.vtu"):
         mesh.write(tmp_path / name)
@@ -110,15 +139,29 @@ def test_vtk_polydata_is_read_by_vtk_itself_and_vtk_files_of_others_are_read(sam
         np.testing.assert_array_equal(p.radius, a["radius"])
 
 
+def test_a_damaged_vtu_and_scaled_dump_units(tmp_path, capsys):
+    (tmp_path / "bad.vtu").write_text("<VTKFile>not really")
+    code = cli.main(["import", str(tmp_path / "bad.vtu"), "--format", "vtk", "--out", str(tmp_path / "s.npz")])
+    err = capsys.readouterr().err
+    assert code == 2 and "not a readable VTU file" in err and len(err.strip().splitlines()) == 1
+    dump = tmp_path / "d.dump"  # scaled coordinates are fractions; the radius is a length in --units
+    dump.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS ff ff ff\n0 10\n0 10\n0 10\n"
+                    "ITEM: ATOMS id xs ys zs radius\n1 0.5 0.5 0.5 1.5\n")
+    p = formats.read_liggghts_dump(dump, formats.UNITS["mm"])
+    np.testing.assert_array_equal(p.pos, [[0.005, 0.005, 0.005]])
+    np.testing.assert_array_equal(p.radius, [0.0015])
+
+
 def test_liggghts_files_as_liggghts_writes_them(tmp_path):
     data = tmp_path / "in.data"
     data.write_text("LIGGGHTS data file\n\n2 atoms\n1 atom types\n\n0 10 xlo xhi\n0 10 ylo yhi\n0 20 zlo zhi\n\n"
-                    "Atoms # granular\n\n2 1 2.0 2500 5 5 15 0 0 0\n1 1 3.0 2500 5 5 4\n\nVelocities\n\n1 0 0 0 0 0 0\n")
+                    "Atoms # granular\n\n2 1 2.0 2500 5 5 15 0 0 0\n# a comment\n1 1 3.0 2500 5 5 4\n\n"
+                    "Velocities\n\n1 0 0 0 0 0 0\n")
     p = formats.read_liggghts_data(data, formats.UNITS["mm"])
     np.testing.assert_array_equal(p.pos, [[0.005, 0.005, 0.004], [0.005, 0.005, 0.015]])  # sorted by atom id
     np.testing.assert_array_equal(p.radius, [0.0015, 0.001])
     np.testing.assert_array_equal(p.box[1], [0.01, 0.01, 0.02])
-    np.testing.assert_array_equal(p.rows, [13, 12])
+    np.testing.assert_array_equal(p.rows, [14, 12])
     dump = tmp_path / "d.dump"
     frame = ("ITEM: TIMESTEP\n{t}\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n0 10\n0 10\n0 20\n"
              "ITEM: ATOMS id type xs ys zs diameter\n2 1 0.5 0.5 {z} 2.0\n1 1 0.5 0.5 0.2 3.0\n")
@@ -146,6 +189,22 @@ BAD = [
     ("vtk", "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 double\n0 0 0\n",
      "no point data 'radius' (or 'diameter'); found none"),
     ("vtk", "not vtk\n", "not a legacy VTK file"),
+    ("table", "x,y,z,r\n0.005,,0.005,0.001\n", "row 2: y = '' is not a number"),  # an empty cell
+    ("table", "0,005 0,005 0,005 0,001\n", "row 1: y = '005 0' is not a number"),  # decimal commas
+    ("table", "1_0 0 0 1\n", "row 1: x = '1_0' is not a number"),
+    ("liggghts-dump", "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n", "row 4: number of atoms '': must be an integer"),
+    ("liggghts-dump", "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS ff ff ff\n0 1\n0\n",
+     "row 7: box bounds: two numbers (lo hi) expected"),
+    ("liggghts-dump", "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\n"
+                      "ITEM: ATOMS id x y z radius\n1 0.2 0.5 0.5 0.1\n1 0.7 0.5 0.5 0.1\n",
+     "row 11: atom id 1 already used on row 10"),
+    ("liggghts-data", "t\n\n1 atoms\n0 1 0 xy xz yz\n\nAtoms\n\n1 1 0.2 2500 0.5 0.5 0.5\n", "row 4: a triclinic box"),
+    ("vtk", "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS abc double\n",
+     "count 'abc': must be a non-negative integer"),
+    ("vtk", "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 double\n0 0 0\nPOINT_DATA 1\n"
+            "SCALARS radius double 1\n", "SCALARS radius: LOOKUP_TABLE line expected"),
+    ("vtk", "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nSCALARS radius double 1\nLOOKUP_TABLE default\n"
+            "0.1\n", "an attribute array before POINT_DATA or CELL_DATA"),
 ]
 
 

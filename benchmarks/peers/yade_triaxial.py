@@ -35,9 +35,8 @@ def main():
     case_dir, out_csv = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
     with open(os.path.join(case_dir, "case.json")) as f:
         c = json.load(f)
-    with open(os.path.join(case_dir, "packing.csv")) as f:
-        next(f)
-        spheres = [tuple(map(float, ln.split(","))) for ln in f if ln.strip()]
+    with open(os.path.join(case_dir, "packing.csv")) as f:  # '# box' comment, header x,y,z,r, rows
+        spheres = [tuple(map(float, ln.split(","))) for ln in f if ln.strip() and ln[0] not in "#x"]
     n = len(spheres)
     emod, kn_ks, mu, mu_r = c["emod"], c["kn_ks"], c["mu"], c["mu_r"]
     radii = [s[3] for s in spheres]
@@ -83,7 +82,7 @@ def main():
     v_i = [0.0] * 4
     solid = sum(4.0 / 3.0 * math.pi * s[3] ** 3 for s in spheres)
     d50 = 2.0 * sorted(radii)[n // 2]
-    rows, state = [], {"next": c["record_every"], "done": False}
+    rows, state = [], {"next": c["record_every"], "done": False, "first": True}
 
     def axial_strain():
         return (ext0[2] - extent()[2]) / ext0[2]
@@ -103,14 +102,15 @@ def main():
 
     def control():
         """grainlab's Triaxial._drive and StressServo.update, and its recording, before each step."""
-        if O.iter > 0 and abs(axial_strain()) >= state["next"]:
+        if not state["first"] and abs(axial_strain()) >= state["next"]:
             record()
             state["next"] += c["record_every"]
         if abs(axial_strain()) >= target:
             state["done"] = True
             O.pause()
             return
-        if O.iter == 0:
+        if state["first"]:
+            state["first"] = False
             record()
         s = wall_stress()
         e = extent()
@@ -140,7 +140,7 @@ def main():
             O.bodies[b].state.vel = vel
 
     O.engines = [
-        PyRunner(command="control()", iterPeriod=1, initRun=True, label="ctrl"),
+        PyRunner(command="control()", iterPeriod=1, initRun=True),
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()], verletDist=0.1 * r, avoidSelfInteractionMask=2),
         InteractionLoop([Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Box_Sphere_ScGeom6D()],
@@ -151,6 +151,14 @@ def main():
     ]
     O.dt = c["dt"]
     globals()["control"] = control
+    # as grainlab's evaluate_forces: contacts and forces of the packing at rest, nothing moves (no velocity,
+    # so no shear increment); then the test starts from these forces
+    # (the wall contacts of this evaluation carry YADE's Ip2 stiffness, 2E'R·(1 - 1e-6) = Emod·π·R to 1e-6;
+    # control() sets grainlab's exact values before the first step that moves anything)
+    ctrl, newton = O.engines[0], O.engines[-1]
+    ctrl.dead, newton.dead = True, True
+    O.step()
+    ctrl.dead, newton.dead = False, False
     t0 = time.perf_counter()
     O.run(10 ** 9, True)
     seconds = time.perf_counter() - t0
@@ -159,7 +167,8 @@ def main():
         w.writerow(COLUMNS)
         for row in rows:
             w.writerow(["" if x != x else repr(x) for x in row])
-    info = {"code": "yade", "steps": O.iter, "seconds": seconds, "seconds_per_step": seconds / max(O.iter, 1),
+    steps = O.iter - 1  # without the force evaluation at rest
+    info = {"code": "yade", "steps": steps, "seconds": seconds, "seconds_per_step": seconds / max(steps, 1),
             "threads": int(O.numThreads), "rows": len(rows), "n": n}
     with open(out_csv + ".json", "w") as f:
         json.dump(info, f)

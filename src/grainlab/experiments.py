@@ -513,7 +513,12 @@ def import_packing(file, fmt: str, out, units: str = "m", axis: str = "z", box=N
     overlap_tol = check_number("--overlap-tol", overlap_tol, 0.0, 1.0)
     out = Path(out)
     scale = formats.UNITS[units]
-    raw = formats.READERS[fmt](file, scale)
+    try:
+        raw = formats.READERS[fmt](file, scale)
+    except formats.FormatError:
+        raise
+    except (ValueError, IndexError, TypeError, AttributeError, KeyError, OSError) as e:  # a damaged file
+        raise formats.FormatError(f"{str(file)!r}: not a readable {fmt} file ({type(e).__name__}: {e})") from None
     if box is not None:
         raw.box = tuple(np.array([formats.to_metres(repr(float(v)), scale) for v in b]) for b in box)
         where = "given"
@@ -527,7 +532,7 @@ def import_packing(file, fmt: str, out, units: str = "m", axis: str = "z", box=N
     rho = p.density if p.density is not None else np.full(p.n, density)
     if np.any(~(rho > 0)):
         b = int(np.argmax(~(rho > 0)))
-        raise formats.FormatError(f"{str(file)!r}: row {int(p.rows[b])}: density {rho[b]!r}: must be > 0")
+        raise formats.FormatError(f"{str(file)!r}: row {int(p.rows[b])}: density {float(rho[b])!r}: must be > 0")
     walls = box_walls(*p.box)
     arrays = dict(zip(results.SAMPLE_ARRAYS, (p.pos, p.radius, rho, walls.point, walls.normal)))
     meta = {"grainlab": __version__, "imported": {"file": str(Path(file).resolve()), "sha256": _sha256(file),

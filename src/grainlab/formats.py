@@ -64,6 +64,8 @@ LENGTHS = {"x", "y", "z", "r", "radius", "diameter", "xlo", "xhi", "ylo", "yhi",
 def _number(path, row, text, what, scale: Decimal = UNITS["m"]) -> float:
     """``text`` as a float; lengths (``what`` in :data:`LENGTHS`) converted to metres by ``scale``."""
     try:
+        if "_" in text:
+            raise ValueError
         v = float(text)
     except ValueError:
         raise _err(path, row, f"{what} = {text!r} is not a number") from None
@@ -89,20 +91,26 @@ def _lines(path) -> list[str]:
     if not path.is_file():
         raise _err(path, None, "no such file")
     try:
-        return path.read_text().splitlines()
+        return path.read_text(encoding="utf-8-sig").splitlines()  # a byte-order mark (spreadsheets) is dropped
     except UnicodeDecodeError:
         raise _err(path, None, "not a text file") from None
 
 
 # -- readers -----------------------------------------------------------------------------------------
+def _fields(text: str) -> list[str]:
+    """A row's fields: split at each comma if it has one (an empty cell stays an empty field), else at
+    whitespace."""
+    return [f.strip() for f in text.split(",")] if "," in text else text.split()
+
+
 def _read_columns(path, lines, names, first_row=0, scale=UNITS["m"]):
-    """Rows of whitespace/comma separated numbers whose columns ``names`` (index by name) are taken."""
+    """Rows of whitespace or comma separated numbers whose columns ``names`` (index by name) are taken."""
     data, rows = [], []
     for k, line in enumerate(lines[first_row:], start=first_row + 1):
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
-        fields = re.split(r"[,\s]+", text)
+        fields = _fields(text)
         need = max(names.values()) + 1
         if len(fields) < need:
             raise _err(path, k, f"{len(fields)} columns, {need} needed ({', '.join(names)})")
@@ -121,7 +129,7 @@ def read_table(path, scale: Decimal = UNITS["m"]) -> Packing:
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
-        fields = [f.lower() for f in re.split(r"[,\s]+", text)]
+        fields = [f.lower() for f in _fields(text)]
         if not re.match(r"^[-+.\d]", fields[0]):  # a header
             alias = {"radius": "r", "rad": "r"}
             fields = [alias.get(f, f) for f in fields]
@@ -132,22 +140,22 @@ def read_table(path, scale: Decimal = UNITS["m"]) -> Packing:
             start = k + 1
         break
     a, rows = _read_columns(path, lines, names, start, scale)
-    return Packing(a[:, :3], a[:, 3], rows=rows)
+    return Packing(a[:, :3], a[:, 3], box=_box_comment(path, lines, scale), rows=rows)
 
 
 def read_yade(path, scale: Decimal = UNITS["m"]) -> Packing:
     lines = _lines(path)
-    fmt = "x_y_z_r"
-    for line in lines:
+    fmt, row = "x_y_z_r", None
+    for k, line in enumerate(lines, start=1):
         if line.startswith("#format"):
-            fmt = line.split()[1] if len(line.split()) > 1 else ""
+            fmt, row = (line.split()[1] if len(line.split()) > 1 else ""), k
             break
     known = {"x_y_z_r": 0, "x_y_z_r_matId": 0, "x_y_z_r_attrs": 0, "id_x_y_z_r_matId": 1}
     if fmt not in known:
-        raise _err(path, 1, f"YADE format {fmt!r} is not one of {', '.join(known)}")
+        raise _err(path, row, f"YADE format {fmt!r} is not one of {', '.join(known)}")
     s = known[fmt]
     a, rows = _read_columns(path, lines, {"x": s, "y": s + 1, "z": s + 2, "r": s + 3}, scale=scale)
-    return Packing(a[:, :3], a[:, 3], rows=rows)
+    return Packing(a[:, :3], a[:, 3], box=_box_comment(path, lines, scale), rows=rows)
 
 
 def read_liggghts_data(path, scale: Decimal = UNITS["m"]) -> Packing:
@@ -166,6 +174,8 @@ def read_liggghts_data(path, scale: Decimal = UNITS["m"]) -> Packing:
             if m:
                 box[axis] = (_number(path, k, m.group(1), f"{a}lo", scale),
                              _number(path, k, m.group(2), f"{a}hi", scale))
+        if re.match(r"^\S+\s+\S+\s+\S+\s+xy\s+xz\s+yz$", text):
+            raise _err(path, k, "a triclinic box (xy xz yz): only orthogonal boxes are supported")
         if text.split()[0] == "Atoms":
             atoms = k
             break
@@ -177,10 +187,8 @@ def read_liggghts_data(path, scale: Decimal = UNITS["m"]) -> Packing:
     for k in range(atoms, len(lines)):  # lines after the Atoms keyword (0-based index k is row k + 1)
         text = lines[k].split("#", 1)[0].strip()
         if not text:
-            if body:
-                break
             continue
-        if re.match(r"^[A-Za-z]", text):
+        if re.match(r"^[A-Za-z]", text) or len(body) == n:
             break  # the next section (Velocities, ...)
         fields = text.split()
         if len(fields) < 7:
@@ -191,7 +199,7 @@ def read_liggghts_data(path, scale: Decimal = UNITS["m"]) -> Packing:
     if len(body) != n:
         raise _err(path, None, f"{len(body)} atoms in the Atoms section, the header says {n}")
     a = np.array(body)
-    order = np.argsort(a[:, 0], kind="stable")  # by atom id
+    order = _by_id(path, a[:, 0], np.array(rows))
     a, rows = a[order], np.array(rows)[order]
     lohi = (np.array([b[0] for b in box]), np.array([b[1] for b in box])) if all(b is not None for b in box) else None
     return Packing(a[:, 4:7], 0.5 * a[:, 2], density=a[:, 3], box=lohi, rows=rows)
@@ -207,10 +215,18 @@ def read_liggghts_dump(path, scale: Decimal = UNITS["m"]) -> Packing:
     while k < len(lines):
         line = lines[k]
         if line.startswith("ITEM: NUMBER OF ATOMS"):
-            n = int(_number(path, k + 2, lines[k + 1].strip(), "number of atoms"))
+            text = lines[k + 1].strip() if k + 1 < len(lines) else ""
+            if not text.isdigit():
+                raise _err(path, k + 2, f"number of atoms {text!r}: must be an integer >= 1")
+            n = int(text)
         elif line.startswith("ITEM: BOX BOUNDS"):
-            b = [[_number(path, k + 2 + j, v, "box bound", scale) for v in lines[k + 1 + j].split()[:2]]
-                 for j in range(3)]
+            if "xy" in line.split():
+                raise _err(path, k + 1, "a triclinic box: only orthogonal boxes are supported")
+            b = [lines[k + 1 + j].split()[:2] if k + 1 + j < len(lines) else [] for j in range(3)]
+            for j, pair in enumerate(b):
+                if len(pair) != 2:
+                    raise _err(path, k + 2 + j, "box bounds: two numbers (lo hi) expected")
+            b = [[_number(path, k + 2 + j, v, "box bound", scale) for v in pair] for j, pair in enumerate(b)]
             box = (np.array([r[0] for r in b]), np.array([r[1] for r in b]))
         elif line.startswith("ITEM: ATOMS"):
             cols = line.split()[2:]
@@ -225,11 +241,11 @@ def read_liggghts_dump(path, scale: Decimal = UNITS["m"]) -> Packing:
     missing = [c for c in xyz if c not in cols] + ([] if size else ["radius (or diameter)"])
     if missing:
         raise _err(path, first, f"ITEM: ATOMS lacks column {', '.join(missing)}")
-    names = {("x", "y", "z")[j]: cols.index(c) for j, c in enumerate(xyz)}
+    names = {c: cols.index(c) for c in xyz}  # xs, ys, zs are fractions of the box: not lengths
     names[size] = cols.index(size)
     if "id" in cols:
         names["id"] = cols.index("id")
-    a, rows = _read_columns(path, lines[: first + n], names, first, UNITS["m"] if scaled else scale)
+    a, rows = _read_columns(path, lines[: first + n], names, first, scale)
     if a.shape[0] != n:
         raise _err(path, None, f"{a.shape[0]} atoms in the last frame, its header says {n}")
     pos = a[:, :3]
@@ -239,13 +255,36 @@ def read_liggghts_dump(path, scale: Decimal = UNITS["m"]) -> Packing:
         pos = box[0] + pos * (box[1] - box[0])
     radius = a[:, 3] * (0.5 if size == "diameter" else 1.0)
     if "id" in names:
-        order = np.argsort(a[:, 4], kind="stable")
+        order = _by_id(path, a[:, 4], rows)
         pos, radius, rows = pos[order], radius[order], rows[order]
     return Packing(pos, radius, box=box, rows=rows)
 
 
+def _by_id(path, ids: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """The order that sorts the atoms by id; two atoms with one id are an error."""
+    order = np.argsort(ids, kind="stable")
+    same = np.nonzero(np.diff(ids[order]) == 0)[0]
+    if same.size:
+        k = order[same[0] + 1]
+        raise _err(path, int(rows[k]), f"atom id {int(ids[k])} already used on row {int(rows[order[same[0]]])}")
+    return order
+
+
+def _box_comment(path, lines, scale):
+    """The box of a ``# box xlo ylo zlo xhi yhi zhi`` comment (written by grainlab), or None."""
+    for k, line in enumerate(lines, start=1):
+        if line.startswith("# box "):
+            v = line.split()[2:]
+            if len(v) != 6:
+                raise _err(path, k, "box comment: six numbers xlo ylo zlo xhi yhi zhi expected")
+            v = [_number(path, k, x, "box bound", scale) for x in v]
+            return np.array(v[:3]), np.array(v[3:])
+    return None
+
+
 _VTK_TYPES = {"float": ">f4", "double": ">f8", "int": ">i4", "long": ">i8", "vtktypeint64": ">i8",
-              "unsigned_int": ">u4", "short": ">i2", "unsigned_char": "u1", "char": "i1"}
+              "vtktypeuint64": ">u8", "unsigned_int": ">u4", "unsigned_long": ">u8", "short": ">i2",
+              "unsigned_short": ">u2", "unsigned_char": "u1", "char": "i1", "bit": None}
 
 
 class _Tokens:
@@ -269,7 +308,9 @@ class _Tokens:
         return None
 
     def values(self, count: int, vtype: str) -> np.ndarray:
-        dtype = np.dtype(_VTK_TYPES.get(vtype.lower(), ">f8"))
+        if _VTK_TYPES.get(vtype.lower()) is None:
+            raise _err(self.path, None, f"VTK data type {vtype!r} is not one of {', '.join(_VTK_TYPES)}")
+        dtype = np.dtype(_VTK_TYPES[vtype.lower()])
         if self.binary:
             size = count * dtype.itemsize
             if self.at + size > len(self.data):
@@ -295,8 +336,12 @@ def read_vtk(path, scale: Decimal = UNITS["m"]) -> Packing:
         raise _err(path, None, "no such file")
     p = _read_vtu(path) if path.suffix.lower() == ".vtu" else _read_legacy_vtk(path)
     if scale != 1:
-        p.pos = np.vectorize(lambda v: float(Decimal(repr(float(v))) * scale))(p.pos)
-        p.radius = np.vectorize(lambda v: float(Decimal(repr(float(v))) * scale))(p.radius)
+        def metres(a):
+            return np.vectorize(lambda v: float(Decimal(repr(float(v))) * scale), otypes=[np.float64])(a)
+
+        p.pos, p.radius = metres(p.pos), metres(p.radius)
+        if p.box is not None:
+            p.box = (metres(p.box[0]), metres(p.box[1]))
     return p
 
 
@@ -314,48 +359,88 @@ def _read_legacy_vtk(path) -> Packing:
     dataset = t.line().split()
     if len(dataset) < 2 or dataset[1] not in ("POLYDATA", "UNSTRUCTURED_GRID"):
         raise _err(path, 4, "the dataset must be POLYDATA or UNSTRUCTURED_GRID")
-    pos, fields, n = None, {}, None
+    pos, fields, n, ncells, section, box = None, {}, None, 0, None, None
+
+    def count() -> int:  # values per array in the current POINT_DATA / CELL_DATA section
+        if section is None:
+            raise _err(path, None, "an attribute array before POINT_DATA or CELL_DATA")
+        return n if section == "POINT_DATA" else ncells
+
+    def skip_metadata() -> None:  # version 5: optional METADATA block after an array, up to an empty line
+        mark = t.at
+        if (t.next_line() or "").upper() == "METADATA":
+            while t.at < len(t.data) and t.line():
+                pass
+        else:
+            t.at = mark
+
     while (text := t.next_line()) is not None:
         word = text.split()
         key = word[0].upper()
+        need = {"POINTS": 3, "VERTICES": 3, "LINES": 3, "POLYGONS": 3, "TRIANGLE_STRIPS": 3, "CELLS": 3,
+                "CELL_TYPES": 2, "POINT_DATA": 2, "CELL_DATA": 2, "SCALARS": 3, "VECTORS": 3, "NORMALS": 3,
+                "FIELD": 3}.get(key, 1)
+        if len(word) < need:
+            raise _err(path, None, f"{text!r}: {need - 1} values expected after {key}")
         if key == "POINTS":
-            n = int(word[1])
+            n = _count(path, word[1])
             pos = t.values(3 * n, word[2]).reshape(n, 3)
         elif key in ("VERTICES", "LINES", "POLYGONS", "TRIANGLE_STRIPS", "CELLS"):
+            ncells = _count(path, word[1])
             mark = t.at
             nxt = t.next_line() or ""
             if nxt.upper().startswith("OFFSETS"):  # version 5: offsets and connectivity arrays
-                t.values(int(word[1]), nxt.split()[1])
+                ncells -= 1
+                t.values(int(word[1]), nxt.split()[1] if len(nxt.split()) > 1 else "int")
                 conn = t.next_line() or ""
-                t.values(int(word[2]), conn.split()[1] if len(conn.split()) > 1 else "int")
+                t.values(_count(path, word[2]), conn.split()[1] if len(conn.split()) > 1 else "int")
             else:
                 t.at = mark
-                t.values(int(word[2]), "int")
-        elif key == "METADATA":  # optional information, up to an empty line
+                t.values(_count(path, word[2]), "int")
+        elif key == "METADATA":
             while t.at < len(t.data) and t.line():
                 pass
         elif key == "CELL_TYPES":
-            t.values(int(word[1]), "int")
+            t.values(_count(path, word[1]), "int")
         elif key in ("POINT_DATA", "CELL_DATA"):
-            if key == "CELL_DATA":
-                break  # radii are point data
+            section = key
         elif key == "SCALARS":
-            ncomp = int(word[3]) if len(word) > 3 else 1
-            nxt = t.next_line()
+            ncomp = _count(path, word[3]) if len(word) > 3 else 1
+            nxt = t.next_line() or ""
             if not nxt.upper().startswith("LOOKUP_TABLE"):
                 raise _err(path, None, f"SCALARS {word[1]}: LOOKUP_TABLE line expected")
-            fields[word[1]] = t.values(ncomp * n, word[2]).reshape(n, ncomp)
+            values = t.values(ncomp * count(), word[2]).reshape(-1, ncomp)
+            if section == "POINT_DATA":
+                fields[word[1]] = values
         elif key in ("VECTORS", "NORMALS"):
-            fields[word[1]] = t.values(3 * n, word[2]).reshape(n, 3)
+            values = t.values(3 * count(), word[2]).reshape(-1, 3)
+            if section == "POINT_DATA":
+                fields[word[1]] = values
         elif key == "FIELD":
-            for _ in range(int(word[2])):
-                name, ncomp, ntup, vtype = t.next_line().split()[:4]
-                fields[name] = t.values(int(ncomp) * int(ntup), vtype).reshape(int(ntup), int(ncomp))
+            for _ in range(_count(path, word[2])):
+                head = (t.next_line() or "").split()
+                if len(head) < 4:
+                    raise _err(path, None, f"FIELD {word[1]}: array header 'name components tuples type' expected")
+                name, ncomp, ntup, vtype = head[:4]
+                values = t.values(_count(path, ncomp) * _count(path, ntup), vtype).reshape(-1, _count(path, ncomp))
+                skip_metadata()
+                if section == "POINT_DATA":
+                    fields[name] = values
+                elif section is None and name == "grainlab_box" and values.size == 6:
+                    box = (values.reshape(-1)[:3], values.reshape(-1)[3:])
         else:
             raise _err(path, None, f"unsupported VTK keyword {key!r}")
-    if pos is None:
+        if key in ("SCALARS", "VECTORS", "NORMALS"):
+            skip_metadata()
+    if pos is None or n == 0:
         raise _err(path, None, "no POINTS")
-    return Packing(pos, _radius_field(path, fields, n), rows=np.arange(1, n + 1))
+    return Packing(pos, _radius_field(path, fields, n), box=box, rows=np.arange(1, n + 1))
+
+
+def _count(path, text: str) -> int:
+    if not text.isdigit():
+        raise _err(path, None, f"count {text!r}: must be a non-negative integer")
+    return int(text)
 
 
 def _radius_field(path, fields: dict, n: int) -> np.ndarray:
@@ -371,9 +456,12 @@ def _radius_field(path, fields: dict, n: int) -> np.ndarray:
 def _read_vtu(path) -> Packing:
     import meshio
 
+    import contextlib
+
     try:
-        mesh = meshio.read(path)
-    except Exception as e:  # meshio raises many types for a bad file
+        with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+            mesh = meshio.read(path, file_format="vtu")
+    except (Exception, SystemExit) as e:  # meshio raises many types for a bad file, and exits on some
         raise _err(path, None, f"not a readable VTU file ({type(e).__name__}: {e})") from None
     n = mesh.points.shape[0]
     fields = {k: np.asarray(v, dtype=np.float64).reshape(n, -1) for k, v in mesh.point_data.items()}
@@ -403,10 +491,11 @@ def write_packing(path, fmt: str, p: Packing, scale: Decimal = UNITS["m"]) -> No
 
     xyz = [[_text(v, scale) for v in p.pos[:, k]] for k in range(3)]
     r = [_text(v, scale) for v in p.radius]
+    box = "# box " + " ".join(_text(v, scale) for v in (*lo, *hi)) + "\n"  # read back by grainlab, skipped by YADE
     if fmt == "table":
-        text = "x,y,z,r\n" + rows(*xyz, r).replace(" ", ",")
+        text = box + "x,y,z,r\n" + rows(*xyz, r).replace(" ", ",")
     elif fmt == "yade":
-        text = "#format x_y_z_r\n# grainlab export\n" + rows(*xyz, r)
+        text = "#format x_y_z_r\n# grainlab export\n" + box + rows(*xyz, r)
     elif fmt == "liggghts-data":
         head = ["LIGGGHTS data file (atom_style granular) written by grainlab", "", f"{n} atoms", "1 atom types", ""]
         head += [f"{_text(lo[k], scale)} {_text(hi[k], scale)} {a}lo {a}hi" for k, a in enumerate("xyz")]
@@ -422,19 +511,25 @@ def write_packing(path, fmt: str, p: Packing, scale: Decimal = UNITS["m"]) -> No
         def unit(a):
             return a if scale == 1 else np.vectorize(lambda v: float(Decimal(repr(float(v))) / scale))(a)
 
-        write_atomic(path, vtk_points(unit(p.pos), {"radius": unit(p.radius), "diameter": unit(2.0 * p.radius)}))
+        write_atomic(path, vtk_points(unit(p.pos), {"radius": unit(p.radius), "diameter": unit(2.0 * p.radius)},
+                                      box=unit(np.concatenate([lo, hi]))))
         return
     else:
         raise ValueError(f"--format = {fmt!r}: must be one of {', '.join(FORMATS)}")
     write_atomic(path, text.encode())
 
 
-def vtk_points(pos: np.ndarray, point_data: dict, dataset: str = "POLYDATA", title: str = "grainlab bodies") -> bytes:
+def vtk_points(pos: np.ndarray, point_data: dict, dataset: str = "POLYDATA", title: str = "grainlab bodies",
+               box=None) -> bytes:
     """Legacy binary VTK file of points, one vertex cell each, with point data (name → [n] or [n, 3],
-    float or int arrays); ``dataset`` POLYDATA or UNSTRUCTURED_GRID."""
+    float or int arrays); ``dataset`` POLYDATA or UNSTRUCTURED_GRID; ``box`` (xlo ylo zlo xhi yhi zhi) as
+    the dataset's field ``grainlab_box``."""
     n = pos.shape[0]
     buf = io.BytesIO()
     buf.write(f"# vtk DataFile Version 3.0\n{title}\nBINARY\nDATASET {dataset}\n".encode())
+    if box is not None:
+        buf.write(b"FIELD FieldData 1\ngrainlab_box 6 1 double\n")
+        buf.write(np.asarray(box, dtype=">f8").tobytes() + b"\n")
     buf.write(f"POINTS {n} double\n".encode())
     buf.write(np.ascontiguousarray(pos, dtype=">f8").tobytes())
     cells = np.column_stack([np.ones(n), np.arange(n)]).astype(">i4").tobytes()
@@ -491,7 +586,7 @@ def check(path, p: Packing, box, overlap_tol: float) -> None:
         b, k = np.argwhere(out)[0]
         raise _err(path, int(rows[b]), f"sphere at {p.pos[b].tolist()} (radius {float(p.radius[b])!r}) m leaves the "
                                        f"box along {'xyz'[k]} [{float(lo[k])!r}, {float(hi[k])!r}] by more than "
-                                       f"{overlap_tol:g} of its radius")
+                                       f"{overlap_tol:g} of its radius (grainlab's axes, axial z, metres)")
     pi, pj = neighbour_pairs(p.pos, p.radius, 1e-12 * float(p.radius.mean()))
     if pi.size:
         d = np.linalg.norm(p.pos[pi] - p.pos[pj], axis=1)
