@@ -274,11 +274,13 @@ def test_yade_reads_our_export_and_we_read_yades(sample, tmp_path):
 
 
 @pytest.mark.peers
-def test_the_same_drained_compression_in_grainlab_and_yade(tmp_path):
+def test_the_same_drained_compression_in_grainlab_yade_and_liggghts(tmp_path):
     """300 equal spheres at 400 kPa, I = 1e-3 (10× the quasi-static default, to keep it short), to 2 %:
-    q within 2 % of the peer's peak and εv within 0.05 % (the issue's bounds; measured 0.3 % and 0.003 %)."""
-    if shutil.which("yade") is None:
-        pytest.skip("YADE is not installed (apt-get install yade)")
+    q within 2 % of each peer's peak and εv within 0.05 % (the issue's bounds; measured about 0.3 % and
+    0.004 % against YADE, 0.6 % and 0.02 % against LIGGGHTS)."""
+    peers = [code for code in ("yade", "liggghts") if shutil.which(code)]
+    if not peers:
+        pytest.skip("neither YADE nor LIGGGHTS is installed (apt-get install yade liggghts)")
     import importlib.util
     from pathlib import Path
 
@@ -287,6 +289,7 @@ def test_the_same_drained_compression_in_grainlab_and_yade(tmp_path):
     compare = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(compare)
     report = compare.main(["--out", str(tmp_path), "--n", "300", "--porosity", "0.44", "--inertial-number", "1e-3"])
-    d = report["differences"]["yade"]
-    assert d["max_dq_over_peak_q"] < 0.02 and d["max_dev"] < 5e-4
+    assert sorted(report["differences"]) == sorted(peers)
+    for code, d in report["differences"].items():
+        assert d["max_dq_over_peak_q"] < 0.02 and d["max_dev"] < 5e-4, (code, d)
     assert (tmp_path / "comparison.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,4 +1,4 @@
-"""The same drained triaxial compression in grainlab and its peers (YADE; LIGGGHTS when its driver exists),
+"""The same drained triaxial compression in grainlab and its peers (YADE and LIGGGHTS, where installed),
 on one packing exported by grainlab: six frictionless walls, the paper's law (Table 3), σ3 = 400 kPa,
 the same strain rate and time step, no contact history at the start in any code.
 
@@ -46,7 +46,8 @@ def make_case(sample, folder: Path, inertial_number: float, axial_strain: float,
     case = {"box_lo": lo, "box_hi": hi, "emod": law.emod, "kn_ks": law.kn_ks, "mu": law.mu, "mu_r": law.mu_r,
             "density": density, "dt": sim.dt, "damping": sim.damping, "strain_rate": tx.strain_rate, "sigma3": 400e3,
             "axial_strain": axial_strain, "record_every": record_every, "servo_gain": 0.5, "servo_integral": 0.01,
-            "servo_vmax": tx.servo.vmax, "n": sim.particles.n}
+            "servo_vmax": tx.servo.vmax, "n": sim.particles.n,
+            "wall_stiffness": {name: float(w.stiffness[w.index(name)]) for name in w.names}}
     (folder / "case.json").write_text(json.dumps(case, indent=1) + "\n")
     return tx, case
 
@@ -72,6 +73,17 @@ def run_yade(case_dir: Path, out: Path, threads: int) -> dict | None:
     return json.loads(Path(str(out) + ".json").read_text())
 
 
+def run_liggghts(case_dir: Path, out: Path) -> dict | None:
+    if shutil.which("liggghts") is None:
+        print("LIGGGHTS not installed (apt-get install -y liggghts): skipped", file=sys.stderr)
+        return None
+    r = subprocess.run([sys.executable, str(HERE / "liggghts_triaxial.py"), str(case_dir), str(out),
+                        str(out.parent / "liggghts")], capture_output=True, text=True)
+    if r.returncode != 0 or not out.exists():
+        raise RuntimeError(f"LIGGGHTS failed:\n{r.stderr[-3000:]}")
+    return json.loads(Path(str(out) + ".json").read_text())
+
+
 def read(path: Path) -> dict:
     rows = results.read_csv_rows(path, "history")
     return {k: np.array([float(r[k]) if r[k] else np.nan for r in rows]) for k in ("axial_strain", "q_kPa",
@@ -80,11 +92,12 @@ def read(path: Path) -> dict:
 
 def compare(histories: dict, limit: float) -> dict:
     ref = histories["grainlab"]
-    keep = ref["axial_strain"] <= limit + 1e-12
     out = {}
     for code, h in histories.items():
         if code == "grainlab":
             continue
+        # the strains both codes recorded (LIGGGHTS has no row 0: its walls report forces from the first step)
+        keep = (ref["axial_strain"] <= limit + 1e-12) & (ref["axial_strain"] >= np.min(h["axial_strain"]))
         order = np.argsort(h["axial_strain"])
         q = np.interp(ref["axial_strain"][keep], h["axial_strain"][order], h["q_kPa"][order])
         ev = np.interp(ref["axial_strain"][keep], h["axial_strain"][order], h["volumetric_strain"][order])
@@ -143,7 +156,10 @@ def main(argv=None) -> dict:
     if yade is not None:
         timing.append(yade)
         histories["yade"] = read(out / "history-yade.csv")
-    print("LIGGGHTS: no driver yet (see benchmarks/peers/README.md): skipped", file=sys.stderr)
+    liggghts = run_liggghts(out / "case", out / "history-liggghts.csv")
+    if liggghts is not None:
+        timing.append(liggghts)
+        histories["liggghts"] = read(out / "history-liggghts.csv")
     report = {"case": case, "timing": timing, "differences": compare(histories, args.axial_strain)}
     plot(histories, out / "comparison.png")
     (out / "comparison.json").write_text(json.dumps(report, indent=1) + "\n")
