@@ -41,16 +41,9 @@ def test_export_then_import_gives_back_the_same_doubles(sample, tmp_path, fmt, u
     experiments.import_packing(f, fmt, back, units, axis)
     a, _ = results.load_sample(sample)
     b, meta = results.load_sample(back)
-    if fmt == "vtk" and units != "m":  # binary doubles in another unit: within one rounding each way
-        np.testing.assert_allclose(b["pos"], a["pos"], rtol=4.5e-16, atol=0)
-        np.testing.assert_allclose(b["radius"], a["radius"], rtol=4.5e-16, atol=0)
-    else:
-        np.testing.assert_array_equal(b["pos"], a["pos"])
-        np.testing.assert_array_equal(b["radius"], a["radius"])
-    if fmt == "vtk" and units != "m":  # the box comes back too (a comment, a field, or the format's own)
-        np.testing.assert_allclose(b["wall_point"], a["wall_point"], rtol=4.5e-16, atol=0)
-    else:
-        np.testing.assert_array_equal(b["wall_point"], a["wall_point"])
+    np.testing.assert_array_equal(b["pos"], a["pos"])
+    np.testing.assert_array_equal(b["radius"], a["radius"])
+    np.testing.assert_array_equal(b["wall_point"], a["wall_point"])  # the box too (comment, field or own)
     if fmt == "liggghts-data":  # and the density
         np.testing.assert_array_equal(b["density"], a["density"])
     assert meta["imported"]["format"] == fmt and meta["imported"]["axis"] == axis

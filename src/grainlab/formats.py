@@ -12,8 +12,8 @@ A :class:`Packing` keeps, for each body, the line of the file it came from, so t
 the file, the row and the problem. Units: a file's lengths are in ``units`` (m, cm, mm or µm); the
 conversion shifts the decimal point of the numbers as written (exact decimal arithmetic), and numbers
 are written as the shortest decimal that reads back to the same double (``repr``). So a text round
-trip, export then import, gives back the same doubles in any unit; binary VTK does in metres, and to
-within an ulp in other units.
+trip, export then import, gives back the same doubles in any unit (VTK is written binary in metres
+and ASCII in other units for that reason).
 """
 
 from __future__ import annotations
@@ -290,8 +290,8 @@ _VTK_TYPES = {"float": ">f4", "double": ">f8", "int": ">i4", "long": ">i8", "vtk
 class _Tokens:
     """Legacy VTK reader: whitespace tokens for ASCII files, raw big-endian blocks for binary ones."""
 
-    def __init__(self, data: bytes, binary: bool, path):
-        self.data, self.at, self.binary, self.path = data, 0, binary, path
+    def __init__(self, data: bytes, binary: bool, path, scale: Decimal = Decimal(1)):
+        self.data, self.at, self.binary, self.path, self.scale = data, 0, binary, path, scale
 
     def line(self) -> str:
         end = self.data.find(b"\n", self.at)
@@ -307,7 +307,8 @@ class _Tokens:
                 return text
         return None
 
-    def values(self, count: int, vtype: str) -> np.ndarray:
+    def values(self, count: int, vtype: str, length: bool = False) -> np.ndarray:
+        """``count`` values; ``length``: in the file's unit, returned in metres (exactly, for ASCII digits)."""
         if _VTK_TYPES.get(vtype.lower()) is None:
             raise _err(self.path, None, f"VTK data type {vtype!r} is not one of {', '.join(_VTK_TYPES)}")
         dtype = np.dtype(_VTK_TYPES[vtype.lower()])
@@ -317,6 +318,8 @@ class _Tokens:
                 raise _err(self.path, None, "truncated binary data")
             out = np.frombuffer(self.data, dtype=dtype, count=count, offset=self.at).astype(np.float64)
             self.at += size
+            if length and self.scale != 1:
+                out = np.array([to_metres(repr(float(v)), self.scale) for v in out])
             return out
         out = []
         while len(out) < count:
@@ -325,8 +328,10 @@ class _Tokens:
                 raise _err(self.path, None, f"truncated: {count} values expected, {len(out)} found")
             out.extend(text.split())
         try:
+            if length and self.scale != 1:
+                return np.array([to_metres(v, self.scale) for v in out[:count]], dtype=np.float64)
             return np.array(out[:count], dtype=np.float64)
-        except ValueError:
+        except (ValueError, ArithmeticError):
             raise _err(self.path, None, "a value is not a number") from None
 
 
@@ -334,7 +339,9 @@ def read_vtk(path, scale: Decimal = UNITS["m"]) -> Packing:
     path = Path(path)
     if not path.is_file():
         raise _err(path, None, "no such file")
-    p = _read_vtu(path) if path.suffix.lower() == ".vtu" else _read_legacy_vtk(path)
+    if path.suffix.lower() != ".vtu":
+        return _read_legacy_vtk(path, scale)
+    p = _read_vtu(path)
     if scale != 1:
         def metres(a):
             return np.vectorize(lambda v: float(Decimal(repr(float(v))) * scale), otypes=[np.float64])(a)
@@ -345,11 +352,14 @@ def read_vtk(path, scale: Decimal = UNITS["m"]) -> Packing:
     return p
 
 
-def _read_legacy_vtk(path) -> Packing:
+LENGTH_ARRAYS = ("radius", "radii", "diameter", "grainlab_box")
+
+
+def _read_legacy_vtk(path, scale: Decimal) -> Packing:
     data = path.read_bytes()
     if not data.startswith(b"# vtk DataFile"):
         raise _err(path, 1, "not a legacy VTK file (first line '# vtk DataFile Version ...')")
-    t = _Tokens(data, False, path)
+    t = _Tokens(data, False, path, scale)
     t.line()
     t.line()  # title
     mode = t.line().upper()
@@ -384,7 +394,7 @@ def _read_legacy_vtk(path) -> Packing:
             raise _err(path, None, f"{text!r}: {need - 1} values expected after {key}")
         if key == "POINTS":
             n = _count(path, word[1])
-            pos = t.values(3 * n, word[2]).reshape(n, 3)
+            pos = t.values(3 * n, word[2], length=True).reshape(n, 3)
         elif key in ("VERTICES", "LINES", "POLYGONS", "TRIANGLE_STRIPS", "CELLS"):
             ncells = _count(path, word[1])
             mark = t.at
@@ -409,7 +419,7 @@ def _read_legacy_vtk(path) -> Packing:
             nxt = t.next_line() or ""
             if not nxt.upper().startswith("LOOKUP_TABLE"):
                 raise _err(path, None, f"SCALARS {word[1]}: LOOKUP_TABLE line expected")
-            values = t.values(ncomp * count(), word[2]).reshape(-1, ncomp)
+            values = t.values(ncomp * count(), word[2], length=word[1].lower() in LENGTH_ARRAYS).reshape(-1, ncomp)
             if section == "POINT_DATA":
                 fields[word[1]] = values
         elif key in ("VECTORS", "NORMALS"):
@@ -422,7 +432,8 @@ def _read_legacy_vtk(path) -> Packing:
                 if len(head) < 4:
                     raise _err(path, None, f"FIELD {word[1]}: array header 'name components tuples type' expected")
                 name, ncomp, ntup, vtype = head[:4]
-                values = t.values(_count(path, ncomp) * _count(path, ntup), vtype).reshape(-1, _count(path, ncomp))
+                values = t.values(_count(path, ncomp) * _count(path, ntup), vtype,
+                                  length=name.lower() in LENGTH_ARRAYS).reshape(-1, _count(path, ncomp))
                 skip_metadata()
                 if section == "POINT_DATA":
                     fields[name] = values
@@ -507,13 +518,18 @@ def write_packing(path, fmt: str, p: Packing, scale: Decimal = UNITS["m"]) -> No
         head += [f"{_text(lo[k], scale)} {_text(hi[k], scale)}" for k in range(3)]
         head.append("ITEM: ATOMS id type x y z radius")
         text = "\n".join(head) + "\n" + rows([str(k + 1) for k in range(n)], ["1"] * n, *xyz, r)
-    elif fmt == "vtk":
-        def unit(a):
-            return a if scale == 1 else np.vectorize(lambda v: float(Decimal(repr(float(v))) / scale))(a)
-
-        write_atomic(path, vtk_points(unit(p.pos), {"radius": unit(p.radius), "diameter": unit(2.0 * p.radius)},
-                                      box=unit(np.concatenate([lo, hi]))))
+    elif fmt == "vtk" and scale == 1:
+        write_atomic(path, vtk_points(p.pos, {"radius": p.radius, "diameter": 2.0 * p.radius},
+                                      box=np.concatenate([lo, hi])))
         return
+    elif fmt == "vtk":  # another unit: ASCII, so that the digits (and a round trip) stay exact
+        head = ["# vtk DataFile Version 3.0", "grainlab bodies", "ASCII", "DATASET POLYDATA", "FIELD FieldData 1",
+                "grainlab_box 6 1 double", " ".join(_text(v, scale) for v in (*lo, *hi)), f"POINTS {n} double"]
+        cells = "\n".join(f"1 {k}" for k in range(n))
+        d = [_text(2.0 * v, scale) for v in p.radius]
+        text = ("\n".join(head) + "\n" + rows(*xyz) + f"VERTICES {n} {2 * n}\n{cells}\nPOINT_DATA {n}\n"
+                "SCALARS radius double 1\nLOOKUP_TABLE default\n" + rows(r) +
+                "SCALARS diameter double 1\nLOOKUP_TABLE default\n" + rows(d))
     else:
         raise ValueError(f"--format = {fmt!r}: must be one of {', '.join(FORMATS)}")
     write_atomic(path, text.encode())
