@@ -25,6 +25,7 @@ import numpy as np
 
 from grainlab import config, experiments, formats, preparation, results
 from grainlab.triaxial import COLUMNS, Triaxial
+from grainlab.walls import box_corners
 
 HERE = Path(__file__).resolve().parent
 
@@ -39,8 +40,7 @@ def make_case(sample, folder: Path, inertial_number: float, axial_strain: float,
     tx = Triaxial(sim, "drained-compression", 400e3, inertial_number=inertial_number, record_every=record_every)
     folder.mkdir(parents=True, exist_ok=True)
     w = sim.walls
-    lo = [float(w.point[w.index(f"{a}-"), k]) for k, a in enumerate("xyz")]
-    hi = [float(w.point[w.index(f"{a}+"), k]) for k, a in enumerate("xyz")]
+    lo, hi = (c.tolist() for c in box_corners(w))
     formats.write_packing(folder / "packing.csv", "table", formats.Packing(sim.particles.pos, sim.particles.radius))
     density = float(sim.particles.mass[0] / sim.particles.volume()[0])
     case = {"box_lo": lo, "box_hi": hi, "emod": law.emod, "kn_ks": law.kn_ks, "mu": law.mu, "mu_r": law.mu_r,

@@ -22,7 +22,7 @@ from .law import ContactLaw
 from .measure import active_pairs, active_wall_contacts, box_volume, porosity
 from .simulation import Simulation
 from .state import spheres
-from .walls import box
+from .walls import box, box_corners
 
 PAPER_LAW = ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
 PREP_LAW = ContactLaw(emod=450e6, kn_ks=3.0, mu=0.1, mu_r=0.0)
@@ -48,9 +48,7 @@ def bench_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3)
     radius = packing.uniform_radii(n, r_min, 1.7, rng)
     parts, lo, hi = packing.lattice_cloud(radius, rng=rng)
     sim = packing.compact(parts, lo, hi, PREP_LAW, p0, unbalanced_tol=0.1, stress_tol=0.02, progress=None)
-    w = sim.walls
-    lo = np.array([w.point[w.index(f"{a}-"), k] for k, a in enumerate("xyz")])
-    hi = np.array([w.point[w.index(f"{a}+"), k] for k, a in enumerate("xyz")])
+    lo, hi = box_corners(sim.walls)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, pos=parts.pos, radius=parts.radius, lo=lo, hi=hi)

@@ -189,19 +189,15 @@ def _report(out, summary: dict) -> int:
 
 
 def _resume(args) -> int:
-    import json
     from pathlib import Path
-
-    from . import experiments
 
     import numba
 
+    from . import experiments
+
     if args.threads is None:  # the run's own count, where this machine has that many
-        try:
-            recorded = int(json.loads((Path(args.run) / "run.json").read_text())["environment"]["threads"])
-            args.threads = max(1, min(recorded, numba.config.NUMBA_NUM_THREADS))
-        except (OSError, ValueError, KeyError, TypeError):
-            pass  # experiments.resume names what is wrong with the folder
+        recorded = experiments.read_run(Path(args.run))["environment"].get("threads", 1)
+        args.threads = max(1, min(recorded if isinstance(recorded, int) else 1, numba.config.NUMBA_NUM_THREADS))
     _set_threads(args.threads)
     return _report(args.run, experiments.resume(args.run, checkpoint_every=args.checkpoint_every))
 

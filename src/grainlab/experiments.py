@@ -210,7 +210,7 @@ def resume(out, progress: bool | None = None, checkpoint_every: float | None = N
     from the previous checkpoint if the last is damaged); the result is the one an uninterrupted run
     gives, to the last digit. ``ValueError`` if the folder is not a resumable run."""
     out = Path(out)
-    run = _read_run(out)
+    run = read_run(out)
     with _locked(out):
         status = _status(out)
         if status == "complete":
@@ -259,7 +259,8 @@ def resume(out, progress: bool | None = None, checkpoint_every: float | None = N
         return driver.go(tx=tx)
 
 
-def _read_run(out: Path) -> dict:
+def read_run(out: Path) -> dict:
+    """The run record (``run.json``) of result folder ``out``, checked; ``ValueError`` if it is not a run."""
     path = out / "run.json"
     if not out.is_dir():
         raise ValueError(f"run {str(out)!r}: no such folder")
@@ -550,14 +551,10 @@ def export_packing(source, fmt: str, out, units: str = "m", axis: str = "z") -> 
         latest = checkpoint.read_latest(source)
         if latest is None:
             raise ValueError(f"run {str(source)!r}: has no checkpoint to export")
-        sim = latest[0].sim
-        pos, radius, density = sim.particles.pos, sim.particles.radius, sim.particles.mass / sim.particles.volume()
-        point = sim.walls.point
+        arrays = preparation.sample_arrays(latest[0].sim)
     else:
         arrays, _ = results.load_sample(source)
-        pos, radius, density, point = arrays["pos"], arrays["radius"], arrays["density"], arrays["wall_point"]
-    lo = np.array([point[2 * k, k] for k in range(3)])
-    hi = np.array([point[2 * k + 1, k] for k in range(3)])
-    p = formats.from_grainlab(formats.Packing(pos, radius, density, (lo, hi)), axis)
+    stored = formats.Packing(arrays["pos"], arrays["radius"], arrays["density"], preparation.sample_box(arrays))
+    p = formats.from_grainlab(stored, axis)
     formats.write_packing(out, fmt, p, formats.UNITS[units])
     return {"out": str(out), "format": fmt, "n": p.n, "units": units, "axis": axis}

@@ -177,14 +177,20 @@ def sample_arrays(sim: Simulation) -> dict:
     return dict(zip(SAMPLE_ARRAYS, (p.pos, p.radius, density, w.point, w.normal)))
 
 
+def sample_box(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (lo, hi) of the box of a stored sample, whose walls are x-, x+, y-, y+, z-, z+."""
+    point, normal = arrays["wall_point"], arrays["wall_normal"]
+    if point.shape != (6, 3):
+        raise ValueError("sample: the walls are not the six axis-aligned box walls grainlab writes")
+    lo, hi = point[[0, 2, 4], [0, 1, 2]], point[[1, 3, 5], [0, 1, 2]]
+    if not np.allclose(normal, box(lo, hi).normal):
+        raise ValueError("sample: the walls are not the six axis-aligned box walls grainlab writes")
+    return lo, hi
+
+
 def sample_simulation(arrays: dict, law: ContactLaw, wall_mu: float = 0.0, **options) -> Simulation:
     """A simulation of a stored sample between its six box walls (x-, x+, y-, y+, z-, z+)."""
-    point, normal = arrays["wall_point"], arrays["wall_normal"]
-    lo = np.array([point[2 * k, k] for k in range(3)])
-    hi = np.array([point[2 * k + 1, k] for k in range(3)])
-    expected = box(lo, hi).normal
-    if point.shape != (6, 3) or not np.allclose(normal, expected):
-        raise ValueError("sample: the walls are not the six axis-aligned box walls grainlab writes")
+    lo, hi = sample_box(arrays)
     parts = spheres(arrays["pos"], arrays["radius"], density=arrays["density"])
     return Simulation(parts, box(lo, hi, mu=wall_mu, mu_r=0.0), law, **options)
 

@@ -178,20 +178,14 @@ class Simulation:
         self._update_timestep()
 
     def step(self) -> None:
-        p, w, c, law = self.particles, self.walls, self.contacts, self.law
+        p, w, c = self.particles, self.walls, self.contacts
         if self._needs_rebuild:
             self.rebuild()
         elif self._needs_wall_rebuild:
             self._rebuild_walls()
-        bad_pp, worst_pp = interaction.sphere_sphere(p.pos, p.vel, p.omega, p.radius, c.pi, c.pj, c.fs, c.mom,
-                                                     c.f, c.c, law.emod, law.kn_ks, law.mu, law.mu_r, self.dt,
-                                                     self.max_overlap)
-        bad_pw, worst_pw = interaction.sphere_wall(p.pos, p.vel, p.omega, p.radius, c.wp, c.ww, c.wfs, c.wmom,
-                                                   c.wf, c.wc, c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r,
-                                                   law.emod, law.kn_ks, self.dt, self.max_overlap)
-        interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
-        if bad_pp or bad_pw:
-            self._fail_overlap(max(worst_pp, worst_pw))
+        bad, worst = self._contact_forces(c.fs, c.mom, c.wfs, c.wmom)
+        if bad:
+            self._fail_overlap(worst)
         moved, nonfinite = advance(p.pos, p.vel, p.omega, p.quat, p.force, p.torque, p.mass, p.inertia,
                                    p.mass_scale, c.adj_start, c.adj, c.f, c.c, c.mom, c.wall_start, c.wf, c.wc,
                                    c.wmom, self.gravity, self.damping, self.dt, self._ref_pos,
@@ -212,13 +206,20 @@ class Simulation:
         """Fill the force outputs (``contacts.f``, ``contacts.c``, the wall totals) for the current state
         without advancing it: the contact history is left as it is. For bodies at rest these are the
         forces the next step computes, so that a sample read from a file can be measured before it moves."""
+        c = self.contacts
+        self._contact_forces(c.fs.copy(), c.mom.copy(), c.wfs.copy(), c.wmom.copy())
+
+    def _contact_forces(self, fs, mom, wfs, wmom) -> tuple[bool, float]:
+        """Interaction loops and wall totals with the history arrays given (updated in place); returns
+        whether a contact overlaps beyond max_overlap, and the worst overlap ratio."""
         p, w, c, law = self.particles, self.walls, self.contacts, self.law
-        interaction.sphere_sphere(p.pos, p.vel, p.omega, p.radius, c.pi, c.pj, c.fs.copy(), c.mom.copy(), c.f, c.c,
-                                  law.emod, law.kn_ks, law.mu, law.mu_r, self.dt, self.max_overlap)
-        interaction.sphere_wall(p.pos, p.vel, p.omega, p.radius, c.wp, c.ww, c.wfs.copy(), c.wmom.copy(), c.wf, c.wc,
-                                c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r, law.emod, law.kn_ks, self.dt,
-                                self.max_overlap)
+        bad_pp, worst_pp = interaction.sphere_sphere(p.pos, p.vel, p.omega, p.radius, c.pi, c.pj, fs, mom, c.f, c.c,
+                                                     law.emod, law.kn_ks, law.mu, law.mu_r, self.dt, self.max_overlap)
+        bad_pw, worst_pw = interaction.sphere_wall(p.pos, p.vel, p.omega, p.radius, c.wp, c.ww, wfs, wmom, c.wf, c.wc,
+                                                   c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r, law.emod, law.kn_ks,
+                                                   self.dt, self.max_overlap)
         interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
+        return bool(bad_pp or bad_pw), max(worst_pp, worst_pw)
 
     def run(self, steps: int, callback=None, every: int = 1) -> None:
         """Advance ``steps`` steps; ``callback(sim)`` is called every ``every`` steps."""

@@ -109,10 +109,16 @@ def box(lo, hi, mu: float = 0.6, mu_r: float = 0.38) -> Walls:
     return walls(points, normals, BOX_NAMES, mu=mu, mu_r=mu_r)
 
 
+def box_corners(wl: Walls) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (lo [3], hi [3]) (m) of an axis-aligned box made by :func:`box`."""
+    lo, hi = wl.box_index()
+    return wl.point[lo, [0, 1, 2]], wl.point[hi, [0, 1, 2]]
+
+
 def box_extent(wl: Walls) -> np.ndarray:
     """Edge lengths [3] (m) of an axis-aligned box made by :func:`box`."""
-    lo, hi = wl.box_index()
-    return wl.point[hi, [0, 1, 2]] - wl.point[lo, [0, 1, 2]]
+    lo, hi = box_corners(wl)
+    return hi - lo
 
 
 def box_face_areas(wl: Walls) -> np.ndarray:
