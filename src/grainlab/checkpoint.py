@@ -27,6 +27,7 @@ from . import results
 from .contacts import ContactStore
 from .law import ContactLaw
 from .servo import StressServo
+from .shapes.table import ShapeTable
 from .simulation import Simulation
 from .state import Particles
 from .triaxial import COLUMNS, History, Triaxial
@@ -38,7 +39,7 @@ NAME = "checkpoint.npz"
 PREVIOUS = "checkpoint-previous.npz"
 
 # attributes that reference another stored object (re-linked on restore) or are derived caches
-_LINKS = {"Simulation": ("particles", "walls", "contacts", "_law"), "Triaxial": ("sim", "history", "servo"),
+_LINKS = {"Simulation": ("particles", "walls", "contacts", "_law", "shapes"), "Triaxial": ("sim", "history", "servo"),
           "StressServo": ("walls",), "Walls": ("_box_index",)}
 _PLAIN = (bool, int, str, type(None))
 
@@ -73,7 +74,7 @@ def _restore(cls, prefix: str, arrays: dict, floats: dict, plain: dict):
 
 def _sim_parts(sim: Simulation) -> list:
     return [(sim, "sim"), (sim.particles, "particles"), (sim.walls, "walls"), (sim.contacts, "contacts"),
-            (sim.law, "law")]
+            (sim.law, "law"), (sim.shapes, "shapes")]
 
 
 def snapshot(run, driver: dict) -> tuple[dict, dict]:
@@ -107,6 +108,7 @@ def restore(arrays: dict, meta: dict):
     sim.walls = _restore(Walls, "walls", *args)
     sim.contacts = _restore(ContactStore, "contacts", *args)
     sim._law = _restore(ContactLaw, "law", *args)
+    sim.shapes = _restore(ShapeTable, "shapes", *args)
     if meta["kind"] == "simulation":
         return sim, meta["driver"]
     tx = _restore(Triaxial, "triaxial", *args)

@@ -67,7 +67,7 @@ def _experiment_options(p: argparse.ArgumentParser, names) -> None:
     p.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
 
 
-PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "psd", "density", "method", "compaction", "porosity", "porosity_measure",
+PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "psd", "shapes", "rounding", "density", "method", "compaction", "porosity", "porosity_measure",
            "p0", "porosity_tol", "stress_tol", "unbalanced_tol", "seed", "damping")
 TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every", "timestep_safety", "wall_friction",
                       "checkpoint_every", "kinetic_limit")
@@ -126,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", required=True, metavar="FILE", help="file to write")
     ex.add_argument("--units", default="m", choices=tuple(UNITS), help="length unit of the file (default m)")
     ex.add_argument("--axis", default="z", choices=("x", "y", "z"), help="axial direction in the file (default z)")
+    from .shapes import commands as shape_commands
+
+    shape_commands.add_parser(sub)
     ap.commands = sub.choices
     return ap
 
@@ -258,6 +261,10 @@ def main(argv=None) -> int:
             return _resume(args)
         elif args.command in ("import", "export"):
             return _exchange(args)
+        elif args.command == "shape":
+            from .shapes import commands as shape_commands
+
+            return shape_commands.run(args)
     except ValueError as e:
         sys.stderr.write(f"grainlab: error: {e}\n")
         return 2

@@ -73,7 +73,12 @@ SCHEMA = {p.name: p for p in (
     Param("kn_ks", float, "", 0.0, None, 3.0, "stiffness ratio Kn/Ks", lo_open=True),
     Param("mu", float, "", 0.0, 10.0, 0.6, "contact friction coefficient (Eq. 5)"),
     Param("mu_r", float, "", 0.0, 10.0, 0.38, "rolling friction coefficient (Eq. 8)"),
-    Param("n", int, "", 50, 10_000_000, 7530, "number of spheres"),
+    Param("n", int, "", 50, 10_000_000, 7530, "number of grains"),
+    Param("shapes", str, "", None, None, "spheres", "grain shapes: spheres, toyoura-g1 or toyoura-g2 (the paper's "
+          "polyhedra P1-P3, Groups 1 and 2, Table 1) or shape files FILE.json[,FILE.json...] (grainlab shape), in "
+          "equal numbers"),
+    Param("rounding", float, "", 0.0, 1.0, 1e-4, "relative rounding of the polyhedra: sweep radius over the "
+          "volume-equivalent radius (Section 3.2)", lo_open=True, hi_open=True),
     Param("psd", str, "", None, None, "toyoura", "a grading: toyoura (Yang & Sze 2011), uniform-R (diameters uniform "
           "in [d, R·d]) or a CSV file (diameter_mm,percent_passing)"),
     Param("density", float, "kg/m3", 0.0, None, 2650.0, "grain density", lo_open=True),
@@ -111,6 +116,12 @@ PRESETS = {
     # Table 3, "Proposed model for Toyoura sand" and Section 3.1 without rolling resistance
     "paper-spheres": {"emod": 450e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.38, "n": 7530, "psd": "toyoura"},
     "paper-spheres-no-rolling": {"emod": 450e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.0, "n": 7530, "psd": "toyoura"},
+    # Table 5: rounded polyhedra, no rolling resistance (Section 2.2); sizes max/min 1.7 (Section 2.4);
+    # Set 1 by isotropic compaction (A ≈ −0.20), Set 2 by gravity deposition (A ≈ +0.26)
+    "paper-polyhedra-set1": {"emod": 300e6, "kn_ks": 2.0, "mu": 0.8, "mu_r": 0.0, "n": 7490, "psd": "uniform-1.7",
+                             "shapes": "toyoura-g1", "rounding": 1e-4, "method": "isotropic"},
+    "paper-polyhedra-set2": {"emod": 200e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.0, "n": 7490, "psd": "uniform-1.7",
+                             "shapes": "toyoura-g1", "rounding": 1e-4, "method": "deposition"},
 }
 
 

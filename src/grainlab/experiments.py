@@ -39,8 +39,43 @@ def law_of(cfg: dict) -> ContactLaw:
 
 
 def radii_of(cfg: dict) -> np.ndarray:
-    """Sphere radii (rescaled later to the paper's box) of the grading ``psd`` (:mod:`grainlab.psd`)."""
+    """Sphere radii, or volume-equivalent radii of the polyhedra (rescaled later to the paper's box), of
+    the grading ``psd`` (:mod:`grainlab.psd`)."""
     return 0.5 * psd.diameters(cfg["psd"], cfg["n"], np.random.default_rng(cfg["seed"]))
+
+
+TOYOURA_SHAPES = ("toyoura-g1", "toyoura-g2")  # the paper's Groups 1 and 2 (grainlab.shapes.toyoura)
+
+
+def is_polyhedral(cfg: dict) -> bool:
+    return cfg["shapes"] != "spheres"
+
+
+def shape_table(cfg: dict):
+    """The shape table of ``cfg["shapes"]`` at ``cfg["rounding"]`` (None for spheres)."""
+    if not is_polyhedral(cfg):
+        return None
+    from .shapes import shapefile, toyoura
+    from .shapes.table import ShapeTable
+
+    spec = cfg["shapes"]
+    if spec in TOYOURA_SHAPES:
+        shapes = toyoura.group(int(spec[-1]), rounding=cfg["rounding"])
+    else:
+        shapes = [shapefile.load(f).with_rounding(cfg["rounding"]) for f in spec.split(",")]
+    return ShapeTable.of(shapes)
+
+
+def grains_of(cfg: dict):
+    """What the sample is made of: sphere radii, or :class:`grainlab.packing.Grains` with the shapes in
+    equal numbers (Section 2.4), assigned at random (seeded)."""
+    size = radii_of(cfg)
+    table = shape_table(cfg)
+    if table is None:
+        return size
+    rng = np.random.default_rng([cfg["seed"], 1])
+    shape = rng.permutation(np.arange(size.shape[0]) % table.n).astype(np.int32)
+    return packing.Grains(size, shape, table)
 
 
 def grading_file(cfg: dict) -> str | None:
@@ -55,7 +90,14 @@ def check_inputs(cfg: dict) -> dict:
     """The resolved, validated ``cfg``, with the checks that need more than one value or a file: a
     porosity spheres can have, a readable grading file. Done before anything is written."""
     cfg = config.complete(cfg)
-    if cfg["porosity"] <= DENSEST_SPHERES:
+    if is_polyhedral(cfg):
+        if cfg["mu_r"] != 0.0:
+            raise ValueError(f"mu_r = {cfg['mu_r']!r}: the polyhedra have no rolling resistance (Section 2.2); "
+                             "must be 0")
+        shape_table(cfg)  # the shape files are read and checked before anything runs
+        if cfg["shapes"] not in TOYOURA_SHAPES:  # a resumed run reads the same files from any folder
+            cfg["shapes"] = ",".join(str(Path(f).resolve()) for f in cfg["shapes"].split(","))
+    elif cfg["porosity"] <= DENSEST_SPHERES:
         raise ValueError(f"porosity = {cfg['porosity']!r}: spheres cannot pack below {DENSEST_SPHERES:.4f} (the "
                          "densest packing, face-centred cubic); allowed (0.2595, 1)")
     psd.check_spec(cfg["psd"])
@@ -70,7 +112,9 @@ def prepare(cfg: dict, store=None):
     the paper's 200 × 200 × 300 mm box. ``store``: a :class:`grainlab.checkpoint.TuningStore`."""
     options = {"compaction": cfg["compaction"]} if cfg["method"] == "isotropic" else {}
     method = preparation.prepare_isotropic if cfg["method"] == "isotropic" else preparation.prepare_deposition
-    sim, prep = method(radii_of(cfg), cfg["porosity"], cfg["p0"], law_of(cfg), seed=cfg["seed"],
+    if is_polyhedral(cfg):
+        options["mu_r_max"] = 0.0  # no rolling resistance to tune (Section 2.2)
+    sim, prep = method(grains_of(cfg), cfg["porosity"], cfg["p0"], law_of(cfg), seed=cfg["seed"],
                        tol=cfg["porosity_tol"], stress_tol=cfg["stress_tol"], unbalanced_tol=cfg["unbalanced_tol"],
                        store=store, target_measure=cfg["porosity_measure"], **options)
     preparation.scale_to_box(sim)
@@ -80,7 +124,8 @@ def prepare(cfg: dict, store=None):
 def state_of(sim) -> dict:
     v = measure.box_volume(sim.walls)
     n = measure.porosity(sim.particles, v)
-    return {"porosity": n, "void_ratio": n / (1.0 - n), "local_porosity": measure.local_porosity(sim),
+    extra = {"narrow_phase_failures": sim.narrow_failures} if sim.rigid else {}
+    return {**extra, "porosity": n, "void_ratio": n / (1.0 - n), "local_porosity": measure.local_porosity(sim),
             "coordination": measure.coordination(sim), "mechanical_coordination": measure.mechanical_coordination(sim),
             "fabric_A": measure.fabric_anisotropy(measure.fabric_tensor(sim)),
             "p_kPa": float(measure.box_stress(sim.walls).mean()) / 1e3}
@@ -487,7 +532,8 @@ def _threading_layer() -> str:
 def _outcome(tx, sim, steps0, seconds) -> dict:
     h = tx.history
     peak = h.peaks()
-    return {"peak": peak, "final": dict(zip(COLUMNS, h.rows[-1])) if len(h) else {},
+    extra = {"narrow_phase_failures": sim.narrow_failures} if sim.rigid else {}
+    return {**extra, "peak": peak, "final": dict(zip(COLUMNS, h.rows[-1])) if len(h) else {},
             "max_dilatancy": peak.pop("max_dilatancy"),
             "steps": sim.step_count - steps0, "wall_clock_s": seconds, "rows": len(h)}
 

@@ -612,3 +612,41 @@ def check(path, p: Packing, box, overlap_tol: float) -> None:
             raise _err(path, int(rows[pi[k]]), f"sphere overlaps the sphere of row {int(rows[pj[k]])} by "
                                                f"{ratio[k]:.3g} of the smaller radius: more than the tolerance "
                                                f"{overlap_tol:g} (--overlap-tol)")
+
+
+def vtk_polyhedra(points: np.ndarray, body_of_point: np.ndarray, tris: np.ndarray, body_of_tri: np.ndarray,
+                  cell_data: dict, title: str = "grainlab polyhedra") -> bytes:
+    """Legacy binary VTK unstructured grid with one VTK_POLYHEDRON cell per body, so that ParaView shows
+    the real shapes: ``points`` [V, 3] (m), ``body_of_point`` [V] (bodies numbered 0 … n−1, points of a body
+    contiguous), ``tris`` [T, 3] outward triangles (global point ids), ``body_of_tri`` [T] (sorted), and
+    ``cell_data`` (name → [n] or [n, 3]) per body."""
+    n = int(body_of_point.max()) + 1 if body_of_point.size else 0
+    buf = io.BytesIO()
+    buf.write(f"# vtk DataFile Version 3.0\n{title}\nBINARY\nDATASET UNSTRUCTURED_GRID\n".encode())
+    buf.write(f"POINTS {points.shape[0]} double\n".encode())
+    buf.write(np.ascontiguousarray(points, dtype=">f8").tobytes())
+    nf = np.bincount(body_of_tri, minlength=n)
+    # per cell: [1 + 4 nF, nF, (3, a, b, c) × nF]
+    stream = np.empty(2 * n + 4 * tris.shape[0], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(2 + 4 * nf)[:-1]])
+    stream[starts] = 1 + 4 * nf
+    stream[starts + 1] = nf
+    first_tri = np.concatenate([[0], np.cumsum(nf)[:-1]])
+    slot = starts[body_of_tri] + 2 + 4 * (np.arange(tris.shape[0]) - first_tri[body_of_tri])
+    stream[slot] = 3
+    for a in range(3):
+        stream[slot + 1 + a] = tris[:, a]
+    buf.write(f"\nCELLS {n} {stream.shape[0]}\n".encode() + stream.astype(">i4").tobytes())
+    buf.write(f"\nCELL_TYPES {n}\n".encode() + np.full(n, 42, dtype=">i4").tobytes())  # VTK_POLYHEDRON
+    buf.write(f"\nCELL_DATA {n}\n".encode())
+    for name, values in cell_data.items():
+        values = np.asarray(values)
+        integer = np.issubdtype(values.dtype, np.integer)
+        kind, dtype = ("int", ">i4") if integer else ("double", ">f8")
+        if values.ndim == 2:
+            buf.write(f"VECTORS {name} {kind}\n".encode())
+        else:
+            buf.write(f"SCALARS {name} {kind} 1\nLOOKUP_TABLE default\n".encode())
+        buf.write(np.ascontiguousarray(values, dtype=dtype).tobytes())
+        buf.write(b"\n")
+    return buf.getvalue()

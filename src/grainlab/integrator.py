@@ -7,7 +7,8 @@ order (deterministic, no atomics), add gravity, apply Cundall's local damping (P
     F_d,k = −α·|F_k|·sign(v_k)  (per component; the same for torques and ω),
 
 with ``s`` the density-scaling factor of the body (inertia only: gravity uses the true mass). Spheres
-turn with ω += dt·(T + T_d)/(s·I); the quaternion follows dq/dt = ½ (0, ω) ⊗ q, renormalised.
+turn with ω += dt·(T + T_d)/(s·I); the quaternion follows dq/dt = ½ (0, ω) ⊗ q, renormalised. Other
+rigid bodies (:func:`advance_rigid`) carry their angular momentum and turn by a symplectic splitting.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from numba import njit, prange
 
 from .law import pair_stiffness, wall_stiffness
+from .state import SPHERE
 
 
 @njit(cache=True)
@@ -29,60 +31,78 @@ def _damped(force, v, alpha):
     return force
 
 
+@njit(cache=True, inline="always")
+def _gather(p, pos, mass, adj_start, adj, f, c, mom, wall_start, wf, wc, wmom, gravity):
+    """Resultant force and torque on body p: gravity, then its contacts in the fixed adjacency order."""
+    fx = mass[p] * gravity[0]
+    fy = mass[p] * gravity[1]
+    fz = mass[p] * gravity[2]
+    tx = ty = tz = 0.0
+    xp, yp, zp = pos[p, 0], pos[p, 1], pos[p, 2]
+    for s in range(adj_start[p], adj_start[p + 1]):
+        e = adj[s]
+        sign = 1.0
+        if e < 0:
+            e = -e - 1
+            sign = -1.0
+        gx, gy, gz = sign * f[e, 0], sign * f[e, 1], sign * f[e, 2]
+        ax, ay, az = c[e, 0] - xp, c[e, 1] - yp, c[e, 2] - zp
+        fx += gx
+        fy += gy
+        fz += gz
+        tx += ay * gz - az * gy + sign * mom[e, 0]
+        ty += az * gx - ax * gz + sign * mom[e, 1]
+        tz += ax * gy - ay * gx + sign * mom[e, 2]
+    for e in range(wall_start[p], wall_start[p + 1]):
+        gx, gy, gz = wf[e, 0], wf[e, 1], wf[e, 2]
+        ax, ay, az = wc[e, 0] - xp, wc[e, 1] - yp, wc[e, 2] - zp
+        fx += gx
+        fy += gy
+        fz += gz
+        tx += ay * gz - az * gy + wmom[e, 0]
+        ty += az * gx - ax * gz + wmom[e, 1]
+        tz += ax * gy - ay * gx + wmom[e, 2]
+    return fx, fy, fz, tx, ty, tz
+
+
+@njit(cache=True, inline="always")
+def _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_pos, move_limit2):
+    """Leapfrog on the centre of mass with local damping; returns (moved beyond the skin, non-finite)."""
+    im = dt / (mass_scale[p] * mass[p])
+    vx = vel[p, 0] + _damped(fx, vel[p, 0], alpha) * im
+    vy = vel[p, 1] + _damped(fy, vel[p, 1], alpha) * im
+    vz = vel[p, 2] + _damped(fz, vel[p, 2], alpha) * im
+    vel[p, 0], vel[p, 1], vel[p, 2] = vx, vy, vz
+    force[p, 0], force[p, 1], force[p, 2] = fx, fy, fz
+    xp = pos[p, 0] + vx * dt
+    yp = pos[p, 1] + vy * dt
+    zp = pos[p, 2] + vz * dt
+    pos[p, 0], pos[p, 1], pos[p, 2] = xp, yp, zp
+    ddx = xp - ref_pos[p, 0]
+    ddy = yp - ref_pos[p, 1]
+    ddz = zp - ref_pos[p, 2]
+    moved = ddx * ddx + ddy * ddy + ddz * ddz > move_limit2
+    return moved, not (math.isfinite(xp + yp + zp) and math.isfinite(vx + vy + vz))
+
+
 @njit(cache=True, parallel=True)
 def advance(pos, vel, omega, quat, force, torque, mass, inertia, mass_scale,
             adj_start, adj, f, c, mom, wall_start, wf, wc, wmom,
             gravity, alpha, dt, ref_pos, move_limit2):
-    """One step for every body. Returns (bodies moved farther than sqrt(move_limit2) from ``ref_pos``,
+    """One step for every sphere. Returns (bodies moved farther than sqrt(move_limit2) from ``ref_pos``,
     bodies with a non-finite state)."""
     n = pos.shape[0]
     n_moved = 0
     n_nonfinite = 0
     for p in prange(n):
-        fx = mass[p] * gravity[0]
-        fy = mass[p] * gravity[1]
-        fz = mass[p] * gravity[2]
-        tx = ty = tz = 0.0
-        xp, yp, zp = pos[p, 0], pos[p, 1], pos[p, 2]
-        for s in range(adj_start[p], adj_start[p + 1]):
-            e = adj[s]
-            sign = 1.0
-            if e < 0:
-                e = -e - 1
-                sign = -1.0
-            gx, gy, gz = sign * f[e, 0], sign * f[e, 1], sign * f[e, 2]
-            ax, ay, az = c[e, 0] - xp, c[e, 1] - yp, c[e, 2] - zp
-            fx += gx
-            fy += gy
-            fz += gz
-            tx += ay * gz - az * gy + sign * mom[e, 0]
-            ty += az * gx - ax * gz + sign * mom[e, 1]
-            tz += ax * gy - ay * gx + sign * mom[e, 2]
-        for e in range(wall_start[p], wall_start[p + 1]):
-            gx, gy, gz = wf[e, 0], wf[e, 1], wf[e, 2]
-            ax, ay, az = wc[e, 0] - xp, wc[e, 1] - yp, wc[e, 2] - zp
-            fx += gx
-            fy += gy
-            fz += gz
-            tx += ay * gz - az * gy + wmom[e, 0]
-            ty += az * gx - ax * gz + wmom[e, 1]
-            tz += ax * gy - ay * gx + wmom[e, 2]
-        force[p, 0], force[p, 1], force[p, 2] = fx, fy, fz
+        fx, fy, fz, tx, ty, tz = _gather(p, pos, mass, adj_start, adj, f, c, mom, wall_start, wf, wc, wmom, gravity)
         torque[p, 0], torque[p, 1], torque[p, 2] = tx, ty, tz
-        im = dt / (mass_scale[p] * mass[p])
         ii = dt / (mass_scale[p] * inertia[p, 0])
-        vx = vel[p, 0] + _damped(fx, vel[p, 0], alpha) * im
-        vy = vel[p, 1] + _damped(fy, vel[p, 1], alpha) * im
-        vz = vel[p, 2] + _damped(fz, vel[p, 2], alpha) * im
         wx = omega[p, 0] + _damped(tx, omega[p, 0], alpha) * ii
         wy = omega[p, 1] + _damped(ty, omega[p, 1], alpha) * ii
         wz = omega[p, 2] + _damped(tz, omega[p, 2], alpha) * ii
-        vel[p, 0], vel[p, 1], vel[p, 2] = vx, vy, vz
         omega[p, 0], omega[p, 1], omega[p, 2] = wx, wy, wz
-        xp += vx * dt
-        yp += vy * dt
-        zp += vz * dt
-        pos[p, 0], pos[p, 1], pos[p, 2] = xp, yp, zp
+        moved, bad = _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_pos, move_limit2)
         # dq = ½ dt (0, ω) ⊗ q
         qw, qx, qy, qz = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
         h = 0.5 * dt
@@ -92,12 +112,82 @@ def advance(pos, vel, omega, quat, force, torque, mass, inertia, mass_scale,
         nz = qz + h * (wz * qw + wx * qy - wy * qx)
         qn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
         quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3] = nw / qn, nx / qn, ny / qn, nz / qn
-        ddx = xp - ref_pos[p, 0]
-        ddy = yp - ref_pos[p, 1]
-        ddz = zp - ref_pos[p, 2]
-        if ddx * ddx + ddy * ddy + ddz * ddz > move_limit2:
+        if moved:
             n_moved += 1
-        if not (math.isfinite(xp + yp + zp) and math.isfinite(vx + vy + vz) and math.isfinite(wx + wy + wz)):
+        if bad or not math.isfinite(wx + wy + wz):
+            n_nonfinite += 1
+    return n_moved, n_nonfinite
+
+
+@njit(cache=True, inline="always")
+def _spin(q0, q1, q2, q3, l0, l1, l2, axis, angle):
+    """Free rotation about body axis ``axis`` by ``angle``: q ← q ⊗ (cos ½θ, sin ½θ e_axis), and the
+    body-frame angular momentum turns the other way, L_b ← R_axis(−θ) L_b."""
+    ch = math.cos(0.5 * angle)
+    sh = math.sin(0.5 * angle)
+    co = math.cos(angle)
+    si = math.sin(angle)
+    if axis == 0:
+        q0, q1, q2, q3 = ch * q0 - sh * q1, ch * q1 + sh * q0, ch * q2 + sh * q3, ch * q3 - sh * q2
+        l1, l2 = co * l1 + si * l2, co * l2 - si * l1
+    elif axis == 1:
+        q0, q1, q2, q3 = ch * q0 - sh * q2, ch * q1 - sh * q3, ch * q2 + sh * q0, ch * q3 + sh * q1
+        l0, l2 = co * l0 - si * l2, co * l2 + si * l0
+    else:
+        q0, q1, q2, q3 = ch * q0 - sh * q3, ch * q1 + sh * q2, ch * q2 - sh * q1, ch * q3 + sh * q0
+        l0, l1 = co * l0 + si * l1, co * l1 - si * l0
+    return q0, q1, q2, q3, l0, l1, l2
+
+
+@njit(cache=True, inline="always")
+def _to_body(q0, q1, q2, q3, x, y, z, sign):
+    """Rotate (x, y, z) by q (sign = 1: body → world) or by its conjugate (sign = −1: world → body)."""
+    a, b, c = sign * q1, sign * q2, sign * q3
+    tx = 2.0 * (b * z - c * y)
+    ty = 2.0 * (c * x - a * z)
+    tz = 2.0 * (a * y - b * x)
+    return x + q0 * tx + b * tz - c * ty, y + q0 * ty + c * tx - a * tz, z + q0 * tz + a * ty - b * tx
+
+
+@njit(cache=True, parallel=True)
+def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, mass_scale,
+                  adj_start, adj, f, c, mom, wall_start, wf, wc, wmom,
+                  gravity, alpha, dt, ref_pos, move_limit2):
+    """One step for every rigid body with a full inertia tensor (principal moments ``inertia`` in the
+    body frame). Translation as for spheres. Rotation: the world angular momentum takes the damped
+    torque kick, L(t+dt/2) = L(t−dt/2) + dt·(T + T_d), then the free rotation over dt is the symmetric
+    splitting of Dullweber, Leimkuhler & McLachlan (1997) about the principal axes, 1-2-3-2-1 with
+    half steps on axes 1 and 2: symplectic, time-reversible and second-order accurate, with |L| kept
+    exactly. ω(t+dt/2) = Q I⁻¹ Qᵀ L is stored for the contacts and the damping of the next step."""
+    n = pos.shape[0]
+    n_moved = 0
+    n_nonfinite = 0
+    for p in prange(n):
+        fx, fy, fz, tx, ty, tz = _gather(p, pos, mass, adj_start, adj, f, c, mom, wall_start, wf, wc, wmom, gravity)
+        torque[p, 0], torque[p, 1], torque[p, 2] = tx, ty, tz
+        lx = angmom[p, 0] + _damped(tx, omega[p, 0], alpha) * dt
+        ly = angmom[p, 1] + _damped(ty, omega[p, 1], alpha) * dt
+        lz = angmom[p, 2] + _damped(tz, omega[p, 2], alpha) * dt
+        angmom[p, 0], angmom[p, 1], angmom[p, 2] = lx, ly, lz
+        q0, q1, q2, q3 = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
+        l0, l1, l2 = _to_body(q0, q1, q2, q3, lx, ly, lz, -1.0)
+        s = mass_scale[p]
+        i0, i1, i2 = s * inertia[p, 0], s * inertia[p, 1], s * inertia[p, 2]
+        h = 0.5 * dt
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 0, h * l0 / i0)
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 1, h * l1 / i1)
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 2, dt * l2 / i2)
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 1, h * l1 / i1)
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 0, h * l0 / i0)
+        qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        q0, q1, q2, q3 = q0 / qn, q1 / qn, q2 / qn, q3 / qn
+        quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3] = q0, q1, q2, q3
+        wx, wy, wz = _to_body(q0, q1, q2, q3, l0 / i0, l1 / i1, l2 / i2, 1.0)
+        omega[p, 0], omega[p, 1], omega[p, 2] = wx, wy, wz
+        moved, bad = _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_pos, move_limit2)
+        if moved:
+            n_moved += 1
+        if bad or not math.isfinite(wx + wy + wz):
             n_nonfinite += 1
     return n_moved, n_nonfinite
 
@@ -124,25 +214,52 @@ def _body_stiffness(n, radius, pi, pj, wp, emod, kn_ks):
     return kt, kr
 
 
+@njit(cache=True)
+def _rigid_stiffness(n, size, radius, pi, pj, wp, emod, kn_ks):
+    """As :func:`_body_stiffness` for non-spheres: Kn from the volume-equivalent radii (Eq. 3), and a
+    contact anywhere on the body, up to its bounding radius from the centre, loads the rotation."""
+    kt = np.zeros(n)
+    kr = np.zeros(n)
+    for k in range(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        kn, ks, krr, rm = pair_stiffness(emod, kn_ks, size[i], size[j])
+        kt[i] += max(kn, ks)
+        kt[j] += max(kn, ks)
+        kr[i] += max(kn, ks) * radius[i] ** 2
+        kr[j] += max(kn, ks) * radius[j] ** 2
+    for k in range(wp.shape[0]):
+        p = wp[k]
+        kn, ks, krr, rm = wall_stiffness(emod, kn_ks, size[p])
+        kt[p] += max(kn, ks)
+        kr[p] += max(kn, ks) * radius[p] ** 2
+    return kt, kr
+
+
 def body_timesteps(particles, contacts, law) -> np.ndarray:
     """PFC-style estimate sqrt(s·m_i / k_i) per body [n] (s), the smaller of translation and rotation.
 
     k_i sums the body's neighbour pairs (every contact it can make before the next rebuild). A body
     without any counts one contact with an equal sphere, which bounds its free flight. Leapfrog is
     stable for dt < sqrt(2 m / k) on a single contact, so the estimate carries a margin of √2 before
-    any safety factor.
+    any safety factor. Non-spheres: the stiffest contact and the smallest principal inertia, with the
+    lever arm of the bounding radius.
     """
     p = particles
-    kt, kr = _body_stiffness(p.n, p.radius, contacts.pi, contacts.pj, contacts.wp, law.emod, law.kn_ks)
+    rigid = bool(np.any(p.kind != SPHERE))
+    if rigid:
+        kt, kr = _rigid_stiffness(p.n, p.size, p.radius, contacts.pi, contacts.pj, contacts.wp, law.emod, law.kn_ks)
+    else:
+        kt, kr = _body_stiffness(p.n, p.radius, contacts.pi, contacts.pj, contacts.wp, law.emod, law.kn_ks)
     alone = kt == 0.0
     if alone.any():
-        r = p.radius[alone]
+        r = p.size[alone]
         kn = law.emod * np.pi * r / 2.0  # Eq. 3 with R1 = R2 = r
         ks = kn / law.kn_ks
         kt[alone] = np.maximum(kn, ks)
-        kr[alone] = ks * r**2 + ks * (r / 2.0) ** 2  # Eqs. 6-7: Rm = r/2
+        kr[alone] = np.maximum(kn, ks) * p.radius[alone] ** 2 if rigid else ks * r**2 + ks * (r / 2.0) ** 2
     dt_t = np.sqrt(p.mass * p.mass_scale / kt)
-    dt_r = np.sqrt(p.inertia[:, 0] * p.mass_scale / kr)
+    dt_r = np.sqrt(p.inertia.min(axis=1) * p.mass_scale / kr)
     return np.minimum(dt_t, dt_r)
 
 

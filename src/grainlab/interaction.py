@@ -12,6 +12,7 @@ import math
 from numba import njit, prange
 
 from .law import linear_rolling, pair_stiffness, wall_stiffness
+from .shapes.gjk import core_query, support
 
 
 @njit(cache=True, inline="always")
@@ -126,3 +127,183 @@ def wall_totals(ww, f, kn, force_out, stiff_out):
         for a in range(3):
             force_out[w, a] -= f[k, a]
         stiff_out[w] += kn[k]
+
+
+# -- rounded polyhedra (Section 2.1) -------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def _rotate(quat, p, x, y, z):
+    """Q(q_p) · (x, y, z): body → world."""
+    w, a, b, c = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
+    tx = 2.0 * (b * z - c * y)
+    ty = 2.0 * (c * x - a * z)
+    tz = 2.0 * (a * y - b * x)
+    return (x + w * tx + b * tz - c * ty, y + w * ty + c * tx - a * tz, z + w * tz + a * ty - b * tx)
+
+
+@njit(cache=True, inline="always")
+def _motion(vel, omega, radius, i, j, dt):
+    """Upper bound of how much the gap between bodies i and j can close in one step, m."""
+    dvx = vel[j, 0] - vel[i, 0]
+    dvy = vel[j, 1] - vel[i, 1]
+    dvz = vel[j, 2] - vel[i, 2]
+    wi = math.sqrt(omega[i, 0] ** 2 + omega[i, 1] ** 2 + omega[i, 2] ** 2)
+    wj = math.sqrt(omega[j, 0] ** 2 + omega[j, 1] ** 2 + omega[j, 2] ** 2)
+    return (math.sqrt(dvx * dvx + dvy * dvy + dvz * dvz) + wi * radius[i] + wj * radius[j]) * dt
+
+
+@njit(cache=True, parallel=True)
+def polyhedron_polyhedron(pos, vel, omega, quat, radius, size, shape, verts, vstart, nstart, nbr, rounding,
+                          pi, pj, fs, mom, f, c, nrm, hint, gap, ov, emod, kn_ks, mu, dt, max_overlap, tol):
+    """Rounded polyhedra (first body i, second j): GJK/EPA on the cores, d_p = d_s − r1 − r2 (Eq. 1).
+
+    The normal comes from the core query (from i to j); the contact point is the middle of the overlap
+    along it, between the two rounded surfaces: ½ (p_a + r1 n + p_b − r2 n). Kn follows Eq. 3 with the
+    volume-equivalent radii; no rolling resistance (Section 2.2). A pair whose gap lower bound stays
+    positive after this step's largest possible approach is skipped (conservative advancement), and
+    each query starts from the last normal and support vertices. Returns (rows beyond max_overlap,
+    worst overlap ratio, failed queries)."""
+    m = pi.shape[0]
+    n_bad = 0
+    n_fail = 0
+    worst = 0.0
+    for k in prange(m):
+        i = pi[k]
+        j = pj[k]
+        if gap[k] > 0.0:
+            gap[k] -= _motion(vel, omega, radius, i, j, dt)
+            if gap[k] > 0.0:
+                ov[k] = -gap[k]
+                _open_row(k, fs, mom, f)
+                continue
+        dx = pos[j, 0] - pos[i, 0]
+        dy = pos[j, 1] - pos[i, 1]
+        dz = pos[j, 2] - pos[i, 2]
+        bound = radius[i] + radius[j]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 >= bound * bound:  # bounding spheres apart
+            gap[k] = math.sqrt(d2) - bound
+            ov[k] = -gap[k]
+            _open_row(k, fs, mom, f)
+            continue
+        si = size[i]
+        sj = size[j]
+        ki = shape[i]
+        kj = shape[j]
+        status, dist, nx, ny, nz, pax, pay, paz, pbx, pby, pbz, ha, hb, iters = core_query(
+            verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, nrm[k, 0], nrm[k, 1], nrm[k, 2],
+            hint[k, 0], hint[k, 1], tol * min(si, sj))
+        if status < 0:
+            n_fail += 1
+        nrm[k, 0], nrm[k, 1], nrm[k, 2] = nx, ny, nz
+        hint[k, 0], hint[k, 1] = ha, hb
+        ri = si * rounding[ki]
+        rj = sj * rounding[kj]
+        overlap = ri + rj - dist  # −d_p, Eq. 1
+        ov[k] = overlap
+        if overlap <= 0.0:
+            gap[k] = -overlap
+            _open_row(k, fs, mom, f)
+            continue
+        gap[k] = 0.0
+        ratio = overlap / min(si, sj)
+        if ratio > max_overlap:
+            n_bad += 1
+        worst = max(worst, ratio)
+        cx = 0.5 * (pax + pbx + (ri - rj) * nx)
+        cy = 0.5 * (pay + pby + (ri - rj) * ny)
+        cz = 0.5 * (paz + pbz + (ri - rj) * nz)
+        c[k, 0], c[k, 1], c[k, 2] = cx, cy, cz
+        aix, aiy, aiz = cx - pos[i, 0], cy - pos[i, 1], cz - pos[i, 2]
+        ajx, ajy, ajz = cx - pos[j, 0], cy - pos[j, 1], cz - pos[j, 2]
+        wix, wiy, wiz = omega[i, 0], omega[i, 1], omega[i, 2]
+        wjx, wjy, wjz = omega[j, 0], omega[j, 1], omega[j, 2]
+        # velocity of each body at the contact point: v + ω × (c − x)
+        dvx = vel[j, 0] + wjy * ajz - wjz * ajy - vel[i, 0] - (wiy * aiz - wiz * aiy)
+        dvy = vel[j, 1] + wjz * ajx - wjx * ajz - vel[i, 1] - (wiz * aix - wix * aiz)
+        dvz = vel[j, 2] + wjx * ajy - wjy * ajx - vel[i, 2] - (wix * aiy - wiy * aix)
+        spin = 0.5 * ((wix + wjx) * nx + (wiy + wjy) * ny + (wiz + wjz) * nz) * dt
+        kn, ks, kr, rm = pair_stiffness(emod, kn_ks, si, sj)  # Eq. 3 with the volume-equivalent radii
+        fo, fsn, mn = linear_rolling(kn, ks, 0.0, rm, mu, 0.0, overlap, nx, ny, nz, dvx, dvy, dvz, 0.0, 0.0, 0.0,
+                                     spin, dt, fs[k, 0], fs[k, 1], fs[k, 2], 0.0, 0.0, 0.0)
+        for a in range(3):
+            f[k, a] = fo[a]
+            fs[k, a] = fsn[a]
+            mom[k, a] = 0.0
+    return n_bad, worst, n_fail
+
+
+@njit(cache=True, parallel=True)
+def polyhedron_wall(pos, vel, omega, quat, size, shape, verts, vstart, nstart, nbr, rounding, wp, ww, fs, mom, f,
+                    c, kn_out, whint, wov, wall_point, wall_normal, wall_vel, wall_mu, emod, kn_ks, dt, max_overlap):
+    """Rounded polyhedron (first body) against a wall, through the support point along the wall normal.
+
+    The overlap is that of the deepest core vertex, d = r − (v − w)·n_w; the contact point is the mean
+    of the core vertices that penetrate, weighted by their penetration, moved onto the middle of the
+    overlap (a face resting flat on the wall then bears its load at the face's centre). Kn = Emod·π·R
+    with R the volume-equivalent radius (the sphere–wall rule of grainlab.law)."""
+    m = wp.shape[0]
+    n_bad = 0
+    worst = 0.0
+    for k in prange(m):
+        p = wp[k]
+        w = ww[k]
+        s = size[p]
+        sh = shape[p]
+        r = s * rounding[sh]
+        wnx, wny, wnz = wall_normal[w, 0], wall_normal[w, 1], wall_normal[w, 2]
+        # deepest core vertex: support of the body along −n_w (body frame: Qᵀ(−n_w))
+        qw, qx, qy, qz = quat[p, 0], -quat[p, 1], -quat[p, 2], -quat[p, 3]
+        tx = 2.0 * (qy * -wnz - qz * -wny)
+        ty = 2.0 * (qz * -wnx - qx * -wnz)
+        tz = 2.0 * (qx * -wny - qy * -wnx)
+        bx = -wnx + qw * tx + qy * tz - qz * ty
+        by = -wny + qw * ty + qz * tx - qx * tz
+        bz = -wnz + qw * tz + qx * ty - qy * tx
+        v = support(verts, nstart, nbr, vstart[sh], vstart[sh + 1], bx, by, bz, whint[k])
+        whint[k] = v
+        ox = pos[p, 0] - wall_point[w, 0]
+        oy = pos[p, 1] - wall_point[w, 1]
+        oz = pos[p, 2] - wall_point[w, 2]
+        vx, vy, vz = _rotate(quat, p, verts[v, 0], verts[v, 1], verts[v, 2])
+        overlap = r - (ox * wnx + oy * wny + oz * wnz + s * (vx * wnx + vy * wny + vz * wnz))
+        wov[k] = overlap
+        if overlap <= 0.0:
+            _open_row(k, fs, mom, f)
+            kn_out[k] = 0.0
+            continue
+        ratio = overlap / s
+        if ratio > max_overlap:
+            n_bad += 1
+        worst = max(worst, ratio)
+        sx = sy = sz = sw = 0.0
+        for u in range(vstart[sh], vstart[sh + 1]):
+            ux, uy, uz = _rotate(quat, p, verts[u, 0], verts[u, 1], verts[u, 2])
+            depth = r - (ox * wnx + oy * wny + oz * wnz + s * (ux * wnx + uy * wny + uz * wnz))
+            if depth > 0.0:
+                sx += depth * ux
+                sy += depth * uy
+                sz += depth * uz
+                sw += depth
+        hx = r - 0.5 * overlap  # from the core points to the middle of the overlap, against n_w
+        cx = pos[p, 0] + s * sx / sw - hx * wnx
+        cy = pos[p, 1] + s * sy / sw - hx * wny
+        cz = pos[p, 2] + s * sz / sw - hx * wnz
+        c[k, 0], c[k, 1], c[k, 2] = cx, cy, cz
+        nx, ny, nz = -wnx, -wny, -wnz
+        ax, ay, az = cx - pos[p, 0], cy - pos[p, 1], cz - pos[p, 2]
+        wx, wy, wz = omega[p, 0], omega[p, 1], omega[p, 2]
+        dvx = wall_vel[w, 0] - vel[p, 0] - (wy * az - wz * ay)
+        dvy = wall_vel[w, 1] - vel[p, 1] - (wz * ax - wx * az)
+        dvz = wall_vel[w, 2] - vel[p, 2] - (wx * ay - wy * ax)
+        spin = 0.5 * (wx * nx + wy * ny + wz * nz) * dt
+        kn, ks, kr, rm = wall_stiffness(emod, kn_ks, s)
+        fo, fsn, mn = linear_rolling(kn, ks, 0.0, rm, wall_mu[w], 0.0, overlap, nx, ny, nz, dvx, dvy, dvz, 0.0, 0.0,
+                                     0.0, spin, dt, fs[k, 0], fs[k, 1], fs[k, 2], 0.0, 0.0, 0.0)
+        for a in range(3):
+            f[k, a] = fo[a]
+            fs[k, a] = fsn[a]
+            mom[k, a] = 0.0
+        kn_out[k] = kn
+    return n_bad, worst

@@ -11,6 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .state import world_angmom
 from .validate import check_positive
 from .walls import Walls, box_extent, box_face_areas
 
@@ -29,23 +30,43 @@ def _touching(pos, radius, pi, pj):
 
 
 def active_pairs(sim) -> np.ndarray:
-    """Boolean mask [m] of the neighbour pairs that are in contact (overlap > 0)."""
+    """Boolean mask [m] of the neighbour pairs that are in contact (overlap > 0). Polyhedra: the overlaps
+    of the last force evaluation (``contacts.ov``)."""
     p, c = sim.particles, sim.contacts
+    if c.cached:
+        return c.ov > 0.0
     return _touching(p.pos, p.radius, c.pi, c.pj)
 
 
 def pair_overlap_ratios(sim) -> tuple[np.ndarray, np.ndarray]:
-    """Per neighbour pair [m]: centre distance d (m) and overlap (R1 + R2 − d) / min(R1, R2), < 0 if apart."""
+    """Per neighbour pair [m]: centre distance d (m) and overlap (R1 + R2 − d) / min(R1, R2), < 0 if apart
+    (polyhedra: the overlap of the last force evaluation over the smaller volume-equivalent radius)."""
     p, c = sim.particles, sim.contacts
     d = np.linalg.norm(p.pos[c.pj] - p.pos[c.pi], axis=1)
+    if c.cached:
+        return d, c.ov / np.minimum(p.size[c.pi], p.size[c.pj])
     return d, (p.radius[c.pi] + p.radius[c.pj] - d) / np.minimum(p.radius[c.pi], p.radius[c.pj])
 
 
 def wall_overlap_ratios(sim) -> np.ndarray:
-    """Per body–wall row [mw]: overlap over the body radius, (R − distance) / R, < 0 if apart."""
+    """Per body–wall row [mw]: overlap over the body radius, (R − distance) / R, < 0 if apart
+    (polyhedra: last overlap over the volume-equivalent radius)."""
     p, c, w = sim.particles, sim.contacts, sim.walls
+    if c.cached:
+        return c.wov / p.size[c.wp]
     dist = np.einsum("ij,ij->i", p.pos[c.wp] - w.point[c.ww], w.normal[c.ww])
     return (p.radius[c.wp] - dist) / p.radius[c.wp]
+
+
+def contact_normals(sim) -> np.ndarray:
+    """Unit normals [nc, 3] of the particle–particle contacts (from the first body to the second):
+    the centre line for spheres, the narrow phase's normal for polyhedra."""
+    p, c = sim.particles, sim.contacts
+    on = active_pairs(sim)
+    if c.cached:
+        return c.nrm[on]
+    d = p.pos[c.pj[on]] - p.pos[c.pi[on]]
+    return d / np.linalg.norm(d, axis=1)[:, None] if d.shape[0] else d
 
 
 def active_wall_contacts(sim) -> np.ndarray:
@@ -78,12 +99,9 @@ def mechanical_coordination(sim) -> float:
 
 def fabric_tensor(sim) -> np.ndarray:
     """Contact-normal fabric tensor F [3, 3] = (1/Nc) Σ n ⊗ n over particle–particle contacts (Eq. 12)."""
-    p, c = sim.particles, sim.contacts
-    on = active_pairs(sim)
-    d = p.pos[c.pj[on]] - p.pos[c.pi[on]]
-    if d.shape[0] == 0:
+    nrm = contact_normals(sim)
+    if nrm.shape[0] == 0:
         return np.zeros((3, 3))
-    nrm = d / np.linalg.norm(d, axis=1)[:, None]
     return nrm.T @ nrm / nrm.shape[0]
 
 
@@ -133,7 +151,9 @@ def local_porosity(sim, center=None, diameter: float | None = None) -> float:
     diameter = 0.9 * float((pmax - pmin).min()) if diameter is None else check_positive("diameter", diameter)
     big = 0.5 * diameter
     d = np.linalg.norm(p.pos - center, axis=1)
-    solid = float(lens_volume(p.radius, big, d).sum())
+    solid = float(lens_volume(p.size, big, d).sum())
+    if c.cached:
+        return 1.0 - solid / (4.0 / 3.0 * np.pi * big**3)
     on = active_pairs(sim)
     i, j = c.pi[on], c.pj[on]
     dij = np.linalg.norm(p.pos[j] - p.pos[i], axis=1)
@@ -194,12 +214,12 @@ def elastic_energy(sim) -> float:
     """Energy stored in the contact springs, J: ½ fn²/Kn + ½ |fs|²/Ks + ½ |M|²/Kr over all contacts."""
     p, c, law = sim.particles, sim.contacts, sim.law
     e = 0.0
-    ri, rj = p.radius[c.pi], p.radius[c.pj]
+    ri, rj = p.size[c.pi], p.size[c.pj]
     kn = law.emod * np.pi * np.minimum(ri, rj) ** 2 / (ri + rj)  # Eq. 3
     rm = ri * rj / (ri + rj)  # Eq. 7
     rows = [(c.f, c.fs, c.mom, kn, rm)]
     if c.wp.shape[0]:
-        r = p.radius[c.wp]
+        r = p.size[c.wp]
         rows.append((c.wf, c.wfs, c.wmom, law.emod * np.pi * r, r))
     for f, fs, mom, k, arm in rows:
         ks = k / law.kn_ks
@@ -210,10 +230,12 @@ def elastic_energy(sim) -> float:
 
 
 def kinetic_energy(particles) -> float:
-    """Translational plus rotational kinetic energy, J (true masses, not density-scaled)."""
+    """Translational plus rotational kinetic energy, J (true masses, not density-scaled; non-spheres:
+    ½ ω·L with L from the true inertia)."""
     p = particles
-    return float(0.5 * (p.mass * (p.vel**2).sum(axis=1)).sum()
-                 + 0.5 * (p.inertia * p.omega**2).sum())
+    rot = 0.5 * (p.inertia * p.omega**2).sum() if np.all(p.kind == 0) else \
+        0.5 * float(np.einsum("ij,ij->", p.omega, world_angmom(p.quat, p.inertia, p.omega)))
+    return float(0.5 * (p.mass * (p.vel**2).sum(axis=1)).sum() + rot)
 
 
 def inertial_number(strain_rate: float, d50: float, density: float, pressure: float) -> float:

@@ -6,6 +6,8 @@ deposition) build on these pieces.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 from tqdm import tqdm
@@ -14,9 +16,48 @@ from .law import ContactLaw
 from .measure import box_stress, unbalanced_force
 from .servo import StressServo
 from .simulation import Simulation
-from .state import Particles, spatial_order, spheres
+from .shapes.table import ShapeTable
+from .state import Particles, polyhedra, spatial_order, spheres
 from .validate import check_number
 from .walls import box
+
+
+@dataclass(frozen=True)
+class Grains:
+    """What a packing is made of: rounded polyhedra of volume-equivalent radii ``size`` [n] (m) and
+    templates ``shape`` [n] of ``table``, oriented at random (seeded) when a cloud is made. Spheres are
+    given as a plain radius array instead."""
+
+    size: np.ndarray
+    shape: np.ndarray
+    table: ShapeTable
+
+    def bounding(self) -> np.ndarray:
+        return self.size * self.table.bound[self.shape]
+
+
+def bounding_radii(grains) -> np.ndarray:
+    """Bounding radii [n] of a radius array (spheres) or of :class:`Grains`."""
+    return grains.bounding() if isinstance(grains, Grains) else grains
+
+
+def table_of(grains) -> ShapeTable | None:
+    return grains.table if isinstance(grains, Grains) else None
+
+
+def random_quaternions(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Uniformly distributed orientations [n, 4] (normalised 4-D Gaussian vectors), w ≥ 0."""
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    return q * np.where(q[:, :1] < 0.0, -1.0, 1.0)
+
+
+def _bodies(grains, pos, index, density, rng) -> Particles:
+    """Bodies ``index`` of ``grains`` at ``pos``: spheres, or polyhedra with random orientations."""
+    if not isinstance(grains, Grains):
+        return spheres(pos, grains[index], density=density)
+    return polyhedra(pos, grains.size[index], grains.shape[index], grains.table, density=density,
+                     quat=random_quaternions(pos.shape[0], rng))
 
 
 def uniform_radii(n: int, r_min: float, size_ratio: float, rng: np.random.Generator) -> np.ndarray:
@@ -25,13 +66,15 @@ def uniform_radii(n: int, r_min: float, size_ratio: float, rng: np.random.Genera
     return rng.uniform(r_min, size_ratio * r_min, n)
 
 
-def lattice_cloud(radius: np.ndarray, aspect=(2.0, 2.0, 3.0), rng: np.random.Generator | None = None,
+def lattice_cloud(grains, aspect=(2.0, 2.0, 3.0), rng: np.random.Generator | None = None,
                   density: float = 2650.0) -> tuple[Particles, np.ndarray, np.ndarray]:
-    """Spheres without contact on a jittered cubic lattice filling a box of the given aspect ratio.
+    """Bodies without contact on a jittered cubic lattice filling a box of the given aspect ratio
+    (``grains``: sphere radii [n], or :class:`Grains`, spaced by their bounding spheres).
 
     Returns the particles (in Z-order, for memory locality) and the box corners lo, hi (m).
     """
     rng = np.random.default_rng(0) if rng is None else rng
+    radius = bounding_radii(grains)
     n = radius.shape[0]
     a = np.asarray(aspect, dtype=float)
     spacing = 2.0 * radius.max() * 1.02
@@ -44,9 +87,9 @@ def lattice_cloud(radius: np.ndarray, aspect=(2.0, 2.0, 3.0), rng: np.random.Gen
     pos = (ijk + 0.5) * spacing + jitter
     lo = np.zeros(3)
     hi = dims * spacing
-    rad = rng.permutation(radius)
+    perm = rng.permutation(n)  # the same draw as rng.permutation(radius)
     order = spatial_order(pos, spacing)
-    return spheres(pos[order], rad[order], density=density), lo, hi
+    return _bodies(grains, pos[order], perm[order], density, rng), lo, hi
 
 
 @njit(cache=True)
@@ -101,11 +144,13 @@ def _rsa(radius, lo, hi, seed, max_tries):
     return pos, n
 
 
-def random_cloud(radius: np.ndarray, aspect=(2.0, 2.0, 6.0), solid_fraction: float = 0.25, seed: int = 0,
+def random_cloud(grains, aspect=(2.0, 2.0, 6.0), solid_fraction: float = 0.25, seed: int = 0,
                  density: float = 2650.0) -> tuple[Particles, np.ndarray, np.ndarray]:
-    """Spheres without contact at random positions (random sequential addition, largest first) in a box
-    of the given aspect ratio and solid fraction. Returns the particles (Z-order) and the box corners."""
+    """Bodies without contact at random positions (random sequential addition of the bounding spheres,
+    largest first) in a box of the given aspect ratio and solid fraction of the bounding spheres.
+    Returns the particles (Z-order) and the box corners."""
     check_number("solid_fraction", solid_fraction, 0.0, 0.35, lo_open=True)
+    radius = bounding_radii(grains)
     a = np.asarray(aspect, dtype=float)
     volume = float((4.0 / 3.0 * np.pi * radius**3).sum()) / solid_fraction
     hi = a * (volume / np.prod(a)) ** (1.0 / 3.0)
@@ -116,13 +161,13 @@ def random_cloud(radius: np.ndarray, aspect=(2.0, 2.0, 6.0), solid_fraction: flo
         raise RuntimeError(f"random cloud: only {placed} of {radius.shape[0]} bodies placed at solid fraction "
                            f"{solid_fraction:g}; lower it")
     z = spatial_order(pos, 2.0 * float(radius.max()))
-    return spheres(pos[z], radius[order][z], density=density), lo, hi
+    return _bodies(grains, pos[z], order[z], density, np.random.default_rng(seed)), lo, hi
 
 
 def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: float = 0.0,
             stress_tol: float = 0.01, unbalanced_tol: float = 0.01, max_steps: int = 200_000,
             damping: float = 0.7, check_every: int = 100, growth_per_check: float = 5e-3,
-            progress: bool | None = False, by: str = "growth") -> Simulation:
+            progress: bool | None = False, by: str = "growth", shapes: ShapeTable | None = None) -> Simulation:
     """Isotropic compaction to the mean pressure ``p0`` (Pa) between six walls.
 
     ``by="growth"``: two stages: the radii grow in place (one size factor for all, so the size
@@ -138,7 +183,7 @@ def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: f
         raise ValueError(f"compaction = {by!r}: must be one of {', '.join(COMPACTIONS)}")
     p0 = check_number("p0", p0, 0.0, None, lo_open=True)
     walls = box(lo, hi, mu=wall_mu, mu_r=0.0)
-    sim = Simulation(particles, walls, law, damping=damping)
+    sim = Simulation(particles, walls, law, damping=damping, shapes=shapes)
     bar = tqdm(total=100, desc="compaction", unit="%", disable=None if progress is None else not progress,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining} {postfix}")
 
@@ -152,7 +197,7 @@ def compact(particles: Particles, lo, hi, law: ContactLaw, p0: float, wall_mu: f
                 raise RuntimeError(f"compaction to p0 = {p0:g} Pa: the mean wall stress is {stress:.4g} Pa after "
                                    f"{max_steps} steps of growth")
             # slow down near p0: a jammed packing turns growth straight into overlap
-            _scale_radii(particles, 1.0 + growth_per_check * max(0.02, 1.0 - stress / p0))
+            particles.scale(1.0 + growth_per_check * max(0.02, 1.0 - stress / p0))
             sim.rebuild()
             sim.run(check_every)
             show(50.0 * min(1.0, float(box_stress(walls).mean()) / p0), 1.0 - stress / p0,
@@ -192,8 +237,3 @@ def equilibrate(sim: Simulation, p0: float, stress_tol: float = 0.01, unbalanced
     raise RuntimeError(f"equilibrium at p0 = {p0:g} Pa not reached in {max_steps} steps: wall stresses "
                        f"{box_stress(w).round(0).tolist()} Pa, unbalanced force {unbalanced_force(sim):.3g}")
 
-
-def _scale_radii(p: Particles, s: float) -> None:
-    p.radius *= s
-    p.mass *= s**3
-    p.inertia *= s**5

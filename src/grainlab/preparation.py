@@ -18,7 +18,7 @@ from . import measure, packing
 from .law import ContactLaw
 from .results import SAMPLE_ARRAYS
 from .simulation import Simulation
-from .state import spheres
+from .state import polyhedra, spheres
 from .validate import check_number
 from .walls import box
 
@@ -41,7 +41,8 @@ def _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, by):
     rng = np.random.default_rng(seed)
     parts, lo, hi = packing.lattice_cloud(radius, aspect=(2.0, 2.0, 3.0), rng=rng)
     return packing.compact(parts, lo, hi, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r), p0,
-                           stress_tol=stress_tol, unbalanced_tol=unbalanced_tol, by=by)
+                           stress_tol=stress_tol, unbalanced_tol=unbalanced_tol, by=by,
+                           shapes=packing.table_of(radius))
 
 
 def _frictions(t: float, mu_max: float, mu_r_max: float) -> tuple[float, float]:
@@ -153,8 +154,8 @@ def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight
     height = 0.3 * (hi[2] - lo[2])  # about the settled column
     g = weight_ratio * p0 / (density * height)  # enhanced gravity: the column weighs `weight_ratio` × p0
     sim = Simulation(parts, walls, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r),
-                     gravity=(0.0, 0.0, -g))
-    settle_speed = 1e-2 * np.sqrt(g * 2.0 * float(radius.mean()))
+                     gravity=(0.0, 0.0, -g), shapes=packing.table_of(radius))
+    settle_speed = 1e-2 * np.sqrt(g * 2.0 * float(parts.size.mean()))
     while sim.step_count < max_steps:
         sim.run(500)
         if np.sqrt((parts.vel**2).sum(axis=1)).mean() < settle_speed:
@@ -187,7 +188,26 @@ def sample_arrays(sim: Simulation) -> dict:
     """The arrays a sample file stores (:data:`grainlab.results.SAMPLE_ARRAYS`)."""
     p, w = sim.particles, sim.walls
     density = p.mass / p.volume()
-    return dict(zip(SAMPLE_ARRAYS, (p.pos, p.radius, density, w.point, w.normal)))
+    arrays = dict(zip(SAMPLE_ARRAYS, (p.pos, p.radius, density, w.point, w.normal)))
+    if sim.rigid:
+        s = sim.shapes
+        density = p.mass / (p.size**3 * s.volume[p.shape])
+        arrays.update(density=density, quat=p.quat, size=p.size, shape=p.shape, shape_verts=s.verts,
+                      shape_vstart=s.vstart, shape_tris=s.tris, shape_tstart=s.tstart, shape_rounding=s.rounding)
+    return arrays
+
+
+def sample_shapes(arrays: dict):
+    """The shape table of a stored polyhedral sample (mass properties re-derived from the vertices), or None."""
+    if "shape_verts" not in arrays:
+        return None
+    from .shapes.polyhedron import polyhedron
+    from .shapes.table import ShapeTable
+
+    vs, rr = arrays["shape_vstart"], arrays["shape_rounding"]
+    shapes = [polyhedron(arrays["shape_verts"][vs[k]:vs[k + 1]], float(rr[k]), name=f"shape-{k}")
+              for k in range(rr.shape[0])]
+    return ShapeTable.of(shapes)
 
 
 def sample_box(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -204,8 +224,13 @@ def sample_box(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
 def sample_simulation(arrays: dict, law: ContactLaw, wall_mu: float = 0.0, **options) -> Simulation:
     """A simulation of a stored sample between its six box walls (x-, x+, y-, y+, z-, z+)."""
     lo, hi = sample_box(arrays)
-    parts = spheres(arrays["pos"], arrays["radius"], density=arrays["density"])
-    return Simulation(parts, box(lo, hi, mu=wall_mu, mu_r=0.0), law, **options)
+    table = sample_shapes(arrays)
+    if table is None:
+        parts = spheres(arrays["pos"], arrays["radius"], density=arrays["density"])
+    else:
+        parts = polyhedra(arrays["pos"], arrays["size"], arrays["shape"], table, density=arrays["density"],
+                          quat=arrays["quat"])
+    return Simulation(parts, box(lo, hi, mu=wall_mu, mu_r=0.0), law, shapes=table, **options)
 
 
 def scale_to_box(sim: Simulation, target=PAPER_BOX) -> float:
@@ -218,9 +243,10 @@ def scale_to_box(sim: Simulation, target=PAPER_BOX) -> float:
     the factor."""
     p, w, c = sim.particles, sim.walls, sim.contacts
     s = float((np.prod(target) / measure.box_volume(w)) ** (1.0 / 3.0))
-    for lengths in (p.pos, p.radius, c.c, c.wc, w.point, sim._ref_pos):
+    for lengths in (p.pos, p.radius, p.size, c.c, c.wc, w.point, sim._ref_pos, c.gap, c.ov, c.wov):
         lengths *= s
     p.omega /= s  # lengths × s over times × s: velocities keep their values
+    p.angmom *= s**4  # I ω: s⁵ / s
     p.mass *= s**3
     p.inertia *= s**5
     for forces in (c.fs, c.wfs, c.f, c.wf, p.force, w.force):  # Kn ∝ r and δ ∝ r: forces ∝ s²

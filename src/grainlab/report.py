@@ -10,17 +10,45 @@ from pathlib import Path
 
 import numpy as np
 
-from .formats import vtk_points
+from .formats import vtk_points, vtk_polyhedra
 from .results import read_csv_rows, write_atomic
 from .triaxial import COLUMNS
 
 
 def write_vtk(path, sim) -> None:
-    """Legacy binary VTK unstructured grid of the bodies: points, one vertex cell each, and point data
-    radius, diameter, id and velocity (SI). Open in ParaView and glyph spheres scaled by ``diameter``."""
+    """Legacy binary VTK unstructured grid of the bodies. Spheres: points, one vertex cell each, and point
+    data radius, diameter, id and velocity (SI); open in ParaView and glyph spheres scaled by
+    ``diameter``. Polyhedra: one polyhedron cell per body (its core hull, in place), with cell data id,
+    shape, size (volume-equivalent radius) and velocity."""
     p = sim.particles
+    if sim.rigid:
+        points, body, tris, body_tri = world_hulls(sim)
+        data = {"id": p.id, "shape": p.shape, "size": p.size, "velocity": p.vel}
+        write_atomic(path, vtk_polyhedra(points, body, tris, body_tri, data))
+        return
     data = {"radius": p.radius, "diameter": 2.0 * p.radius, "id": p.id, "velocity": p.vel}
     write_atomic(path, vtk_points(p.pos, data, "UNSTRUCTURED_GRID"))
+
+
+def world_hulls(sim):
+    """Core hulls of every polyhedron in the world frame: points [V, 3], their body [V], triangles [T, 3]
+    (global point ids) and their body [T]."""
+    from .state import rotation_matrices
+
+    p, s = sim.particles, sim.shapes
+    nv = np.diff(s.vstart)[p.shape]
+    nt = np.diff(s.tstart)[p.shape]
+    body = np.repeat(np.arange(p.n), nv)
+    first = np.concatenate([[0], np.cumsum(nv)[:-1]])
+    local = np.arange(body.shape[0]) - first[body]
+    v = s.verts[s.vstart[p.shape][body] + local]
+    q = rotation_matrices(p.quat)
+    points = p.pos[body] + p.size[body][:, None] * np.einsum("nij,nj->ni", q[body], v)
+    body_tri = np.repeat(np.arange(p.n), nt)
+    tfirst = np.concatenate([[0], np.cumsum(nt)[:-1]])
+    tri = s.tris[s.tstart[p.shape][body_tri] + np.arange(body_tri.shape[0]) - tfirst[body_tri]]
+    tris = tri - s.vstart[p.shape][body_tri][:, None] + first[body_tri][:, None]
+    return points, body, tris, body_tri
 
 
 def _figure():
@@ -39,27 +67,44 @@ def _save(fig, path) -> None:
 
 
 def render_sample(path, sim, view_axis: int = 1) -> None:
-    """Image of the sample seen along ``view_axis`` (default y), spheres coloured by diameter (as Fig. 5);
-    painter's order, nearest last."""
+    """Image of the sample seen along ``view_axis`` (default y), as Fig. 5: spheres coloured by diameter,
+    polyhedra (their projected outlines) coloured by shape; painter's order, nearest last."""
     plt = _figure()
     from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Circle
+    from matplotlib.patches import Circle, Polygon
 
     p = sim.particles
     axes = [a for a in range(3) if a != view_axis]
     order = np.argsort(-p.pos[:, view_axis])
-    d_mm = 2e3 * p.radius[order]
-    circles = [Circle((p.pos[k, axes[0]], p.pos[k, axes[1]]), p.radius[k]) for k in order]
     fig, ax = plt.subplots(figsize=(5, 6.5))
-    pc = PatchCollection(circles, cmap="viridis", edgecolor="k", linewidth=0.2)
-    pc.set_array(d_mm)
-    ax.add_collection(pc)
+    if sim.rigid:
+        from scipy.spatial import ConvexHull
+
+        points, body, _, _ = world_hulls(sim)
+        start = np.searchsorted(body, np.arange(p.n + 1))
+        patches = []
+        for k in order:
+            xy = points[start[k]:start[k + 1]][:, axes]
+            patches.append(Polygon(xy[ConvexHull(xy).vertices], closed=True))
+        names = sim.shapes.names or [f"shape {k}" for k in range(sim.shapes.n)]
+        cmap = plt.get_cmap("tab10", max(sim.shapes.n, 1))
+        pc = PatchCollection(patches, cmap=cmap, edgecolor="k", linewidth=0.2)
+        pc.set_array(p.shape[order].astype(float))
+        pc.set_clim(-0.5, sim.shapes.n - 0.5)
+        ax.add_collection(pc)
+        bar = fig.colorbar(pc, ax=ax, ticks=range(sim.shapes.n))
+        bar.ax.set_yticklabels(names)
+    else:
+        circles = [Circle((p.pos[k, axes[0]], p.pos[k, axes[1]]), p.radius[k]) for k in order]
+        pc = PatchCollection(circles, cmap="viridis", edgecolor="k", linewidth=0.2)
+        pc.set_array(2e3 * p.radius[order])
+        ax.add_collection(pc)
+        fig.colorbar(pc, ax=ax, label="diameter (mm)")
     ax.set_xlim(p.pos[:, axes[0]].min() - p.radius.max(), p.pos[:, axes[0]].max() + p.radius.max())
     ax.set_ylim(p.pos[:, axes[1]].min() - p.radius.max(), p.pos[:, axes[1]].max() + p.radius.max())
     ax.set_aspect("equal")
     ax.set_xlabel(f"{'xyz'[axes[0]]} (m)")
     ax.set_ylabel(f"{'xyz'[axes[1]]} (m)")
-    fig.colorbar(pc, ax=ax, label="diameter (mm)")
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)

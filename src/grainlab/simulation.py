@@ -15,9 +15,10 @@ import numpy as np
 from . import interaction, measure
 from .broadphase import default_skin
 from .contacts import ContactStore
-from .integrator import advance, body_timesteps
+from .integrator import advance, advance_rigid, body_timesteps
 from .law import ContactLaw
-from .state import SPHERE, Particles
+from .shapes.table import ShapeTable
+from .state import POLYHEDRON, SPHERE, Particles
 from .validate import check_number, check_vector
 from .walls import Walls, walls as make_walls
 
@@ -32,10 +33,14 @@ class SimulationError(RuntimeError):
         self.cause = cause
 
 
+NARROW_TOL = 1e-10  # narrow-phase length tolerance, relative to the smaller volume-equivalent radius
+
+
 class Simulation:
-    """A sphere assembly between walls.
+    """An assembly of spheres, or of rounded polyhedra, between walls.
 
     particles   : :class:`grainlab.state.Particles`
+    shapes      : :class:`grainlab.shapes.table.ShapeTable` of the polyhedra (None for spheres)
     walls       : :class:`grainlab.walls.Walls` or None
     law         : :class:`grainlab.law.ContactLaw` (particle–particle; walls carry their own μ, μr)
     dt          : time step, s. None (auto): ``safety`` × the critical estimate, recomputed at every
@@ -51,9 +56,18 @@ class Simulation:
 
     def __init__(self, particles: Particles, walls: Walls | None = None, law: ContactLaw | None = None,
                  dt: float | None = None, damping: float = 0.7, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
-                 safety: float = 0.8, max_overlap: float = 0.5):
-        if np.any(particles.kind != SPHERE):
-            raise NotImplementedError("only spheres are supported by this engine version")
+                 safety: float = 0.8, max_overlap: float = 0.5, shapes: ShapeTable | None = None):
+        kinds = set(np.unique(particles.kind).tolist())
+        if kinds - {int(SPHERE), int(POLYHEDRON)} or len(kinds) > 1:
+            raise ValueError(f"particles: body kinds {sorted(kinds)}: an assembly is all spheres ({int(SPHERE)}) or "
+                             f"all polyhedra ({int(POLYHEDRON)}); sphere–polyhedron contacts are not implemented")
+        self.rigid = kinds == {int(POLYHEDRON)}
+        if self.rigid and (shapes is None or shapes.n == 0):
+            raise ValueError("shapes: polyhedra need their shape table (grainlab.shapes.table.ShapeTable)")
+        self.shapes = ShapeTable.empty() if shapes is None else shapes
+        if particles.n and particles.shape.max() >= max(self.shapes.n, 1):
+            raise ValueError(f"particles: shape index {int(particles.shape.max())} beyond the {self.shapes.n} shapes")
+        self.narrow_failures = 0  # narrow-phase queries that did not converge (counted, reported)
         self.particles = particles
         self.walls = make_walls([], [], []) if walls is None else walls
         self._law = ContactLaw() if law is None else law
@@ -67,7 +81,7 @@ class Simulation:
         self.walls.check_not_overlapping()
         if particles.n == 0:
             raise ValueError("particles: 0 bodies; a simulation needs at least one")
-        self.contacts = ContactStore.empty(particles.n)
+        self.contacts = ContactStore.empty(particles.n, cached=self.rigid)
         self.step_count = 0
         self.time = 0.0
         self.rebuilds = 0
@@ -75,6 +89,8 @@ class Simulation:
         self._dt = math.nan
         self._needs_wall_rebuild = False
         self.rebuild()
+        if self.rigid:
+            self.evaluate_forces()  # polyhedron overlaps come from the narrow phase
         self._check_initial_overlaps()
         if dt is not None:
             self.dt = dt
@@ -196,10 +212,16 @@ class Simulation:
         bad, worst = self._contact_forces(c.fs, c.mom, c.wfs, c.wmom)
         if bad:
             self._fail_overlap(worst)
-        moved, nonfinite = advance(p.pos, p.vel, p.omega, p.quat, p.force, p.torque, p.mass, p.inertia,
-                                   p.mass_scale, c.adj_start, c.adj, c.f, c.c, c.mom, c.wall_start, c.wf, c.wc,
-                                   c.wmom, self.gravity, self.damping, self.dt, self._ref_pos,
-                                   0.25 * self.skin * self.skin)
+        if self.rigid:
+            moved, nonfinite = advance_rigid(p.pos, p.vel, p.omega, p.angmom, p.quat, p.force, p.torque, p.mass,
+                                             p.inertia, p.mass_scale, c.adj_start, c.adj, c.f, c.c, c.mom,
+                                             c.wall_start, c.wf, c.wc, c.wmom, self.gravity, self.damping, self.dt,
+                                             self._ref_pos, 0.25 * self.skin * self.skin)
+        else:
+            moved, nonfinite = advance(p.pos, p.vel, p.omega, p.quat, p.force, p.torque, p.mass, p.inertia,
+                                       p.mass_scale, c.adj_start, c.adj, c.f, c.c, c.mom, c.wall_start, c.wf, c.wc,
+                                       c.wmom, self.gravity, self.damping, self.dt, self._ref_pos,
+                                       0.25 * self.skin * self.skin)
         w.advance(self.dt)
         self.step_count += 1
         self.time += self.dt
@@ -217,17 +239,38 @@ class Simulation:
         without advancing it: the contact history is left as it is. For bodies at rest these are the
         forces the next step computes, so that a sample read from a file can be measured before it moves."""
         c = self.contacts
-        self._contact_forces(c.fs.copy(), c.mom.copy(), c.wfs.copy(), c.wmom.copy())
+        failures = self.narrow_failures
+        self._contact_forces(c.fs.copy(), c.mom.copy(), c.wfs.copy(), c.wmom.copy(),
+                             (c.nrm.copy(), c.hint.copy(), np.zeros_like(c.gap), c.whint.copy()))
+        self.narrow_failures = failures
 
-    def _contact_forces(self, fs, mom, wfs, wmom) -> tuple[bool, float]:
-        """Interaction loops and wall totals with the history arrays given (updated in place); returns
-        whether a contact overlaps beyond max_overlap, and the worst overlap ratio."""
+    def _contact_forces(self, fs, mom, wfs, wmom, cache=None) -> tuple[bool, float]:
+        """Interaction loops (one per pair kind) and wall totals with the history arrays given (updated in
+        place); returns whether a contact overlaps beyond max_overlap, and the worst overlap ratio.
+        ``cache``: the polyhedra's warm-start arrays (nrm, hint, gap, whint), those of the store if None."""
         p, w, c, law = self.particles, self.walls, self.contacts, self.law
+        if self.rigid:
+            return self._polyhedron_forces(fs, mom, wfs, wmom, cache or (c.nrm, c.hint, c.gap, c.whint))
         bad_pp, worst_pp = interaction.sphere_sphere(p.pos, p.vel, p.omega, p.radius, c.pi, c.pj, fs, mom, c.f, c.c,
                                                      law.emod, law.kn_ks, law.mu, law.mu_r, self.dt, self.max_overlap)
         bad_pw, worst_pw = interaction.sphere_wall(p.pos, p.vel, p.omega, p.radius, c.wp, c.ww, wfs, wmom, c.wf, c.wc,
                                                    c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r, law.emod, law.kn_ks,
                                                    self.dt, self.max_overlap)
+        interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
+        return bool(bad_pp or bad_pw), max(worst_pp, worst_pw)
+
+    def _polyhedron_forces(self, fs, mom, wfs, wmom, cache) -> tuple[bool, float]:
+        p, w, c, law, sh = self.particles, self.walls, self.contacts, self.law, self.shapes
+        nrm, hint, gap, whint = cache
+        bad_pp, worst_pp, failed = interaction.polyhedron_polyhedron(
+            p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, sh.verts, sh.vstart, sh.nstart, sh.nbr,
+            sh.rounding, c.pi, c.pj, fs, mom, c.f, c.c, nrm, hint, gap, c.ov, law.emod, law.kn_ks, law.mu, self.dt,
+            self.max_overlap, NARROW_TOL)
+        self.narrow_failures += int(failed)
+        bad_pw, worst_pw = interaction.polyhedron_wall(
+            p.pos, p.vel, p.omega, p.quat, p.size, p.shape, sh.verts, sh.vstart, sh.nstart, sh.nbr, sh.rounding,
+            c.wp, c.ww, wfs, wmom, c.wf, c.wc, c.wkn, whint, c.wov, w.point, w.normal, w.vel, w.mu, law.emod,
+            law.kn_ks, self.dt, self.max_overlap)
         interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
         return bool(bad_pp or bad_pw), max(worst_pp, worst_pw)
 
@@ -270,4 +313,5 @@ class Simulation:
 
     def nbytes(self) -> int:
         """Bytes held by the engine's arrays (particles, walls, contact store)."""
-        return self.particles.nbytes() + self.walls.nbytes() + self.contacts.nbytes() + self._ref_pos.nbytes
+        return (self.particles.nbytes() + self.walls.nbytes() + self.contacts.nbytes() + self._ref_pos.nbytes
+                + self.shapes.nbytes())

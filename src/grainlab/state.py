@@ -8,12 +8,14 @@ field          shape     meaning
 ``pos``        [n, 3]    centre of mass, m
 ``vel``        [n, 3]    velocity, m/s (leapfrog: at the half step)
 ``quat``       [n, 4]    orientation quaternion (w, x, y, z), body → world
-``omega``      [n, 3]    angular velocity in the world frame, rad/s
+``omega``      [n, 3]    angular velocity in the world frame, rad/s (leapfrog: at the half step)
+``angmom``     [n, 3]    angular momentum in the world frame, kg·m²/s (half step; non-spheres only)
 ``force``      [n, 3]    resultant force of the last step, N (gravity included)
 ``torque``     [n, 3]    resultant torque of the last step, N·m
 ``mass``       [n]       kg
 ``inertia``    [n, 3]    principal moments of inertia (body frame), kg·m²
 ``radius``     [n]       radius; the bounding radius for non-spheres, m
+``size``       [n]       radius of the volume-equivalent sphere (PFC's size; = radius for spheres), m
 ``kind``       [n]       shape kind (:data:`SPHERE`, :data:`POLYHEDRON`)
 ``shape``      [n]       index into the shape table of the kind (0 for spheres)
 ``material``   [n]       material id
@@ -40,11 +42,13 @@ class Particles:
     vel: np.ndarray
     quat: np.ndarray
     omega: np.ndarray
+    angmom: np.ndarray
     force: np.ndarray
     torque: np.ndarray
     mass: np.ndarray
     inertia: np.ndarray
     radius: np.ndarray
+    size: np.ndarray
     kind: np.ndarray
     shape: np.ndarray
     material: np.ndarray
@@ -59,10 +63,16 @@ class Particles:
         return sum(getattr(self, f).nbytes for f in self.__dataclass_fields__)
 
     def volume(self) -> np.ndarray:
-        """Solid volume of each body, m³ (spheres: 4/3 π r³)."""
-        if np.any(self.kind != SPHERE):
-            raise NotImplementedError("volumes of non-spherical bodies come with the polyhedron shapes")
-        return 4.0 / 3.0 * np.pi * self.radius**3
+        """Solid volume of each body, m³: 4/3 π size³ (shape templates have unit volume-equivalent radius)."""
+        return 4.0 / 3.0 * np.pi * self.size**3
+
+    def scale(self, s: float) -> None:
+        """Grow every body about its centre by the factor ``s`` (density kept)."""
+        self.radius *= s
+        self.size *= s
+        self.mass *= s**3
+        self.inertia *= s**5
+        self.angmom *= s**5
 
 
 def spheres(pos, radius, density: float = 2650.0, vel=None, omega=None, material=None) -> Particles:
@@ -88,11 +98,13 @@ def spheres(pos, radius, density: float = 2650.0, vel=None, omega=None, material
         vel=np.zeros((n, 3)) if vel is None else np.array(vel, dtype=np.float64).reshape(n, 3),
         quat=quat,
         omega=np.zeros((n, 3)) if omega is None else np.array(omega, dtype=np.float64).reshape(n, 3),
+        angmom=np.zeros((n, 3)),
         force=np.zeros((n, 3)),
         torque=np.zeros((n, 3)),
         mass=mass,
         inertia=inertia,
         radius=radius,
+        size=radius.copy(),
         kind=np.full(n, SPHERE, dtype=np.int8),
         shape=np.zeros(n, dtype=np.int32),
         material=np.zeros(n, dtype=np.int32) if material is None else np.asarray(material, dtype=np.int32),
@@ -102,6 +114,78 @@ def spheres(pos, radius, density: float = 2650.0, vel=None, omega=None, material
     check_array_finite("vel", p.vel)
     check_array_finite("omega", p.omega)
     return p
+
+
+def polyhedra(pos, size, shape, table, density: float = 2650.0, quat=None, vel=None, omega=None,
+              material=None) -> Particles:
+    """Build an assembly of rounded polyhedra.
+
+    ``pos`` [n, 3] m (centroids), ``size`` [n] m (volume-equivalent radii), ``shape`` [n] rows of the
+    :class:`grainlab.shapes.table.ShapeTable` ``table``, ``quat`` [n, 4] (w, x, y, z) body → world
+    (default: identity), ``density`` kg/m³ (scalar or [n]). The angular momentum starts from ``omega``.
+    """
+    pos = np.array(pos, dtype=np.float64, order="C").reshape(-1, 3)
+    n = pos.shape[0]
+    size = np.array(size, dtype=np.float64).reshape(-1)
+    shape = np.array(shape, dtype=np.int32).reshape(-1)
+    if size.shape[0] != n or shape.shape[0] != n:
+        raise ValueError(f"size, shape: {size.shape[0]} and {shape.shape[0]} values for {n} positions; give one "
+                         "of each per body")
+    check_array_finite("pos", pos)
+    check_positive_array("size", size)
+    if n and (shape.min() < 0 or shape.max() >= table.n):
+        raise ValueError(f"shape: indices must be in [0, {table.n - 1}] (the shape table has {table.n} shapes)")
+    rho = np.broadcast_to(np.asarray(density, dtype=np.float64), (n,)).copy()
+    check_positive_array("density", rho)
+    if quat is None:
+        quat = np.zeros((n, 4))
+        quat[:, 0] = 1.0
+    quat = np.array(quat, dtype=np.float64).reshape(n, 4)
+    check_array_finite("quat", quat)
+    norm = np.linalg.norm(quat, axis=1)
+    if n and norm.min() == 0.0:
+        raise ValueError("quat: zero quaternion; orientations must be non-zero (w, x, y, z)")
+    quat /= norm[:, None]
+    mass = rho * size**3 * table.volume[shape]
+    inertia = (rho * size**5)[:, None] * table.inertia[shape]
+    omega = np.zeros((n, 3)) if omega is None else np.array(omega, dtype=np.float64).reshape(n, 3)
+    check_array_finite("omega", omega)
+    p = Particles(
+        pos=pos,
+        vel=np.zeros((n, 3)) if vel is None else np.array(vel, dtype=np.float64).reshape(n, 3),
+        quat=quat,
+        omega=omega,
+        angmom=world_angmom(quat, inertia, omega),
+        force=np.zeros((n, 3)),
+        torque=np.zeros((n, 3)),
+        mass=mass,
+        inertia=inertia,
+        radius=size * table.bound[shape],
+        size=size,
+        kind=np.full(n, POLYHEDRON, dtype=np.int8),
+        shape=shape,
+        material=np.zeros(n, dtype=np.int32) if material is None else np.asarray(material, dtype=np.int32),
+        id=np.arange(n, dtype=np.int64),
+        mass_scale=np.ones(n),
+    )
+    check_array_finite("vel", p.vel)
+    return p
+
+
+def rotation_matrices(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices [n, 3, 3] (body → world) of unit quaternions [n, 4] (w, x, y, z)."""
+    w, x, y, z = quat.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def world_angmom(quat, inertia, omega) -> np.ndarray:
+    """L = Q diag(I) Qᵀ ω per body [n, 3] (world frame)."""
+    q = rotation_matrices(quat)
+    body = np.einsum("nji,nj->ni", q, omega) * inertia
+    return np.einsum("nij,nj->ni", q, body)
 
 
 def spatial_order(pos: np.ndarray, cell: float) -> np.ndarray:

@@ -1,0 +1,253 @@
+"""Cost of the core narrow phase (grainlab.shapes.gjk.core_query) per query, cold and warm.
+
+Three templates like the paper's Group 1 (Table 1): random convex hulls of 128, 78 and 203 points on
+ellipsoids of aspect ratio 2.3, 1.59 and 1.85 (L1 : L2 : L3 = AR : 1 : 0.8), scaled to a volume-equivalent
+radius of 1. For each of the six template pairs, ``--configs`` random configurations (random orientations,
+random direction between the centres, size ratio up to 1.5) are placed at the two typical DEM states:
+
+* ``separated``: cores 1e-2 × the size apart (GJK only);
+* ``penetrating``: cores overlapping by about 1e-3 × the size (GJK + EPA).
+
+Each configuration is then moved as in one DEM step (centres by 1e-4 × size, orientations by 1e-4 rad):
+``cold`` queries it from scratch (zero guess, no hints), ``warm`` from the previous step's normal and
+support hints, as the interaction loop does. The timing loop is a compiled (Numba) loop over the
+configurations, single thread, best of ``--repeat`` passes. Compile time is measured in fresh processes:
+with an empty Numba cache (true compile) and with the cache filled (cache load), plus the same-process
+first call. Output: JSON to ``--out`` (default benchmarks/results/narrowphase.json), also printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections import namedtuple
+from pathlib import Path
+
+import numpy as np
+
+Template = namedtuple("Template", "verts tris rounding volume inertia name")
+SHAPES = (("P1", 128, 2.3), ("P2", 78, 1.59), ("P3", 203, 1.85))
+SEP = 1e-2
+OVERLAP = 1e-3
+STEP_MOVE = 1e-4
+TOL = 1e-10
+
+
+def _table(seed=2021):
+    from scipy.spatial import ConvexHull
+
+    from grainlab.shapes.table import ShapeTable, hull
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for name, n, ar in SHAPES:
+        p = rng.normal(size=(n, 3))
+        p /= np.linalg.norm(p, axis=1)[:, None]
+        p *= (ar, 1.0, 0.8)
+        v, t = hull(p)
+        v = v - v.mean(axis=0)
+        r_eq = (3 * ConvexHull(v).volume / (4 * np.pi)) ** (1 / 3)
+        v = v / r_eq
+        assert v.shape[0] == n
+        out.append(Template(v, t, 0.05, 4.18879, np.ones(3), name))
+    return ShapeTable.of(out)
+
+
+def _kernel():
+    from numba import njit
+
+    from grainlab.shapes.gjk import core_query
+
+    @njit(cache=False)
+    def run(verts, vstart, nstart, nbr, pos, quat, size, shape, g, hint, out_dist, out_iters, out_status):
+        """One query per configuration c: bodies 2c (i) and 2c + 1 (j)."""
+        m = g.shape[0]
+        for c in range(m):
+            i = 2 * c
+            j = i + 1
+            si = size[i]
+            sj = size[j]
+            r = core_query(verts, vstart, nstart, nbr, pos, quat, i, si, shape[i], j, sj, shape[j],
+                           g[c, 0], g[c, 1], g[c, 2], hint[c, 0], hint[c, 1], TOL * min(si, sj))
+            out_status[c] = r[0]
+            out_dist[c] = r[1]
+            out_iters[c] = r[13]
+            hint[c, 2] = r[11]
+            hint[c, 3] = r[12]
+            g[c, 3] = r[2]
+            g[c, 4] = r[3]
+            g[c, 5] = r[4]
+        return 0
+
+    return run
+
+
+def _rand_quat(rng, m):
+    q = rng.normal(size=(m, 4))
+    return q / np.linalg.norm(q, axis=1)[:, None]
+
+
+def _qmul(a, b):
+    w1, x1, y1, z1 = a.T
+    w2, x2, y2, z2 = b.T
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
+
+
+def _configs(tab, run, ka, kb, m, target, rng):
+    """m configurations of templates (ka, kb) at core signed distance ≈ target × min size."""
+    size = np.empty(2 * m)
+    size[0::2] = 1.0
+    size[1::2] = rng.uniform(1.0 / 1.5, 1.5, m)
+    shape = np.empty(2 * m, np.int64)
+    shape[0::2], shape[1::2] = ka, kb
+    quat = _rand_quat(rng, 2 * m)
+    u = rng.normal(size=(m, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    pos = np.zeros((2 * m, 3))
+    pos[0::2] = rng.uniform(-1, 1, (m, 3))
+    pos[1::2] = pos[0::2] + 12.0 * u
+    L = np.minimum(size[0::2], size[1::2])
+    for _ in range(2):  # place along the normal: exact for separation, ≈ for overlap; then re-place once
+        g = np.zeros((m, 6))
+        hint = -np.ones((m, 4), np.int64)
+        d = np.empty(m)
+        run(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, size, shape, g, hint, d, np.empty(m, np.int64),
+            np.empty(m, np.int64))
+        pos[1::2] += (target * L - d)[:, None] * g[:, 3:6]
+    # one DEM step later
+    pos2 = pos + rng.normal(size=pos.shape) * STEP_MOVE * np.repeat(L, 2)[:, None]
+    rv = rng.normal(size=(2 * m, 3)) * STEP_MOVE
+    ang = np.linalg.norm(rv, axis=1)
+    dq = np.concatenate([np.cos(ang / 2)[:, None], np.sin(ang / 2)[:, None] * rv / ang[:, None]], axis=1)
+    quat2 = _qmul(dq, quat)
+    return size, shape, pos, quat, pos2, quat2, L
+
+
+def _time(tab, run, pos, quat, size, shape, g0, h0, repeat):
+    m = g0.shape[0]
+    best = np.inf
+    for _ in range(repeat):
+        g = g0.copy()
+        hint = h0.copy()
+        d = np.empty(m)
+        it = np.empty(m, np.int64)
+        st = np.empty(m, np.int64)
+        t0 = time.perf_counter()
+        run(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, size, shape, g, hint, d, it, st)
+        best = min(best, time.perf_counter() - t0)
+    return best / m * 1e6, d, it, st
+
+
+def _compile_times():
+    """First-call time of core_query in fresh processes: empty cache (compile) and filled cache (load)."""
+    code = ("import time, numpy as np; t0 = time.perf_counter(); "
+            "from grainlab.shapes.gjk import core_query; t1 = time.perf_counter(); "
+            "v = np.array([[1.,1,1],[1,-1,-1],[-1,1,-1],[-1,-1,1]]); "
+            "from grainlab.shapes.table import adjacency; ns, nb = adjacency(np.array([[0,1,2],[0,3,1],[0,2,3],[1,3,2]]), 4); "
+            "vs = np.array([0, 4]); pos = np.array([[0.,0,0],[3,0,0]]); q = np.array([[1.,0,0,0],[1,0,0,0]]); "
+            "t2 = time.perf_counter(); core_query(v, vs, ns, nb, pos, q, 0, 1.0, 0, 1, 1.0, 0, 0., 0., 0., -1, -1, 1e-10); "
+            "t3 = time.perf_counter(); print(t3 - t2)")
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+        for label in ("compile_s_empty_cache", "load_s_filled_cache"):
+            r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+            out[label] = round(float(r.stdout.strip().splitlines()[-1]), 3)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--configs", type=int, default=2000, help="configurations per template pair and state")
+    ap.add_argument("--repeat", type=int, default=5, help="timed passes (best kept)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "narrowphase.json"))
+    args = ap.parse_args(argv)
+
+    t0 = time.perf_counter()
+    from grainlab.shapes.gjk import EPA_MAX_ITER, GJK_MAX_ITER, core_query  # noqa: F401
+
+    import_s = time.perf_counter() - t0
+    tab = _table()
+    run = _kernel()
+    t0 = time.perf_counter()
+    m0 = 1
+    run(tab.verts, tab.vstart, tab.nstart, tab.nbr, np.array([[0.0, 0, 0], [5, 0, 0]]),
+        np.array([[1.0, 0, 0, 0], [1, 0, 0, 0]]), np.ones(2), np.zeros(2, np.int64), np.zeros((m0, 6)),
+        -np.ones((m0, 4), np.int64), np.empty(m0), np.empty(m0, np.int64), np.empty(m0, np.int64))
+    first_call_s = time.perf_counter() - t0
+
+    rng = np.random.default_rng(args.seed)
+    rows = []
+    for a in range(3):
+        for b in range(a, 3):
+            for state, target in (("separated", SEP), ("penetrating", -OVERLAP)):
+                size, shape, pos, quat, pos2, quat2, L = _configs(tab, run, a, b, args.configs, target, rng)
+                m = args.configs
+                # this step's answer (the warm start for the next one)
+                g = np.zeros((m, 6))
+                h = -np.ones((m, 4), np.int64)
+                run(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, size, shape, g, h, np.empty(m),
+                    np.empty(m, np.int64), np.empty(m, np.int64))
+                g_warm = np.zeros((m, 6))
+                g_warm[:, :3] = g[:, 3:6]
+                h_warm = -np.ones((m, 4), np.int64)
+                h_warm[:, :2] = h[:, 2:4]
+                us_cold, d_cold, it_cold, st_cold = _time(tab, run, pos2, quat2, size, shape, np.zeros((m, 6)),
+                                                          -np.ones((m, 4), np.int64), args.repeat)
+                us_warm, d_warm, it_warm, st_warm = _time(tab, run, pos2, quat2, size, shape, g_warm, h_warm,
+                                                          args.repeat)
+                rows.append({
+                    "pair": f"{SHAPES[a][0]}({SHAPES[a][1]})-{SHAPES[b][0]}({SHAPES[b][1]})",
+                    "state": state,
+                    "configs": m,
+                    "dist_over_size_median": float(np.median(d_cold / L)),
+                    "us_per_query_cold": round(us_cold, 3),
+                    "us_per_query_warm": round(us_warm, 3),
+                    "iters_mean_cold": round(float(it_cold.mean()), 2),
+                    "iters_mean_warm": round(float(it_warm.mean()), 2),
+                    "failures_cold": int((st_cold < 0).sum()),
+                    "failures_warm": int((st_warm < 0).sum()),
+                    "max_warm_cold_dist_diff_over_size": float(np.max(np.abs(d_warm - d_cold) / L)),
+                })
+                print(json.dumps(rows[-1]), file=sys.stderr)
+
+    def mean(state, key):
+        return round(float(np.mean([r[key] for r in rows if r["state"] == state])), 3)
+
+    result = {
+        "benchmark": "narrowphase",
+        "what": "µs per core_query (GJK / EPA on the cores), one thread, compiled loop; cold = zero guess and "
+                "no hints, warm = previous step's normal and support hints, after a 1e-4 step",
+        "machine": {"python": platform.python_version(), "platform": platform.platform(),
+                    "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()},
+        "caps": {"gjk_max_iter": GJK_MAX_ITER, "epa_max_iter": EPA_MAX_ITER},
+        "shapes": [{"name": n, "vertices": v, "aspect_ratio": ar} for n, v, ar in SHAPES],
+        "separation_over_size": SEP,
+        "overlap_over_size": OVERLAP,
+        "compile": {"same_process_first_call_s": round(first_call_s, 3), "import_s": round(import_s, 3),
+                    **_compile_times()},
+        "summary_us_per_query": {
+            "separated_cold": mean("separated", "us_per_query_cold"),
+            "separated_warm": mean("separated", "us_per_query_warm"),
+            "penetrating_cold": mean("penetrating", "us_per_query_cold"),
+            "penetrating_warm": mean("penetrating", "us_per_query_warm"),
+        },
+        "rows": rows,
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps(result, indent=1))
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Grain shapes: convex core polyhedra with rounding, their mass properties, descriptors and narrow phases."""

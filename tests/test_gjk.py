@@ -1,0 +1,523 @@
+"""Narrow phase on the cores (grainlab.shapes.gjk) against coal's GJK/EPA, exact constructions and brute force.
+
+Tolerances (L = min(s_i, s_j), the smaller body's scale; templates are about unit size):
+
+* distance / depth within 1e-6·L of the oracle (the brief's figure; both codes converge far tighter, the
+  observed error is ~1e-15·L: the figure leaves room for coal's own convergence, set to 1e-12);
+* normals within 1e-3 rad where the normal is unique. Separated cores: the closest point of D = B − A to
+  the origin is unique, so the normal always is and is always checked. Penetrating cores: the minimum of
+  the overlap along u over unit u can be tied between distinct directions (coincident identical shapes,
+  where u and −u tie; cores touching at an edge or vertex of D, where the whole normal cone ties). Where
+  our normal and coal's differ by more than 1e-3 rad, an exact brute force decides (the overlap along every
+  facet normal of D, found on the Gauss maps): our normal must attain the depth, and if the minimisers
+  (overlap within 1e-6·L of the minimum) lie within 2e-3 rad of each other the normal is unique and ours
+  must be within 1e-3 rad of them; otherwise it is a tie. Ties are counted: only in the touching, deep and
+  coincident classes. Below |d| = 1e-11·L (FP_TOUCH) the cores touch to rounding and the same rule applies
+  to separated pairs too (the normal of a contact at an edge or vertex of D is any in its normal cone);
+* witness relation p_b − p_a = dist·n within 1e-10·L (the caller's tol), and both witness points on their
+  core's boundary: on the supporting plane along n (A: max n·a, B: min n·b) and inside the hull, 1e-9·L
+  (a few hundred ulps of the coordinates, which reach 20·L in the sizes class).
+
+The oracle works in coordinates relative to body i and divided by L, so its tolerances are size-free.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from grainlab.shapes.gjk import EPA_MAX_ITER, GJK_MAX_ITER, core_query, core_query_capped, support
+from grainlab.shapes.table import ShapeTable, hull
+
+coal = pytest.importorskip("coal")
+
+Template = namedtuple("Template", "verts tris rounding volume inertia name")
+
+DIST_TOL = 1e-6
+ANG_TOL = 1e-3
+WIT_TOL = 1e-10
+BND_TOL = 1e-9
+TOL = 1e-10  # what the interaction loop passes, times L
+FP_TOUCH = 1e-11  # |d| below this × L: an exact contact to rounding (coordinates carry ~1e-16·20·L), where
+#                   the normal is unique only for a face of D (else any direction of the feature's normal cone)
+
+
+# -- shapes ----------------------------------------------------------------------------------------------------
+
+def _ellipsoid(rng, n, axes):
+    p = rng.normal(size=(n, 3))
+    p /= np.linalg.norm(p, axis=1)[:, None]
+    return p * np.asarray(axes)
+
+
+def _template(points, name):
+    v, t = hull(points)
+    return Template(v, t, 0.1, 4.18879, np.ones(3), name)
+
+
+SMALL, MEDIUM, ELONG, ELONG2, CUBE, FEW = range(6)
+
+
+@pytest.fixture(scope="module")
+def table():
+    rng = np.random.default_rng(2021)
+    cube = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 0.8
+    shapes = [
+        _template(_ellipsoid(rng, 14, (1.0, 0.9, 0.8)), "small-14"),
+        _template(_ellipsoid(rng, 60, (1.59, 1.0, 0.8)), "medium-60"),
+        _template(_ellipsoid(rng, 200, (4.0, 1.0, 0.7)), "elongated-200"),
+        _template(_ellipsoid(rng, 200, (2.3, 1.2, 1.0)), "elongated2-200"),
+        _template(cube, "cube"),  # coplanar triangles, exact support ties, collinear GJK simplices
+        _template(_ellipsoid(rng, 8, (1.2, 1.0, 0.6)), "few-8"),
+    ]
+    tab = ShapeTable.of(shapes)
+    assert tab.vstart[ELONG + 1] - tab.vstart[ELONG] == 200
+    return tab
+
+
+def _local(tab, k):
+    v = tab.verts[tab.vstart[k]:tab.vstart[k + 1]]
+    t = tab.tris[tab.tstart[k]:tab.tstart[k + 1]] - tab.vstart[k]
+    return v, t
+
+
+def _quat(rot):
+    x, y, z, w = rot.as_quat()
+    return np.array([w, x, y, z])
+
+
+def _align(a, b, spin):
+    """Rotation taking unit a to unit b, then spun by ``spin`` about b."""
+    a = a / np.linalg.norm(a)
+    b = b / np.linalg.norm(b)
+    ax = np.cross(a, b)
+    s, c = np.linalg.norm(ax), float(a @ b)
+    if s < 1e-12:
+        if c > 0:
+            r0 = Rotation.identity()
+        else:
+            perp = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
+            r0 = Rotation.from_rotvec(np.pi * perp / np.linalg.norm(perp))
+    else:
+        r0 = Rotation.from_rotvec(ax / s * np.arctan2(s, c))
+    return Rotation.from_rotvec(spin * b) * r0
+
+
+def _face_normals(v, t):
+    n = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    return n / np.linalg.norm(n, axis=1)[:, None]
+
+
+# -- a case: two bodies; world vertex sets; oracle -------------------------------------------------------------
+
+Case = namedtuple("Case", "cls ki kj xa qa sa xb qb sb exact_dist exact_n")
+
+
+def _world(tab, k, x, q, s):
+    v, _ = _local(tab, k)
+    return x + s * Rotation.from_quat([q[1], q[2], q[3], q[0]]).apply(v)
+
+
+def _query(tab, c, g=(0.0, 0.0, 0.0), ha=-1, hb=-1):
+    pos = np.array([c.xa, c.xb], float)
+    quat = np.array([c.qa, c.qb], float)
+    L = min(c.sa, c.sb)
+    return core_query(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, 0, c.sa, c.ki, 1, c.sb, c.kj,
+                      g[0], g[1], g[2], ha, hb, TOL * L)
+
+
+def _coal_convex(v, t):
+    pv = coal.StdVec_Vec3s()
+    pv.extend([np.asarray(x, float) for x in v])
+    tv = coal.StdVec_Triangle()
+    tv.extend([coal.Triangle(int(a), int(b), int(c)) for a, b, c in t])
+    return coal.Convex(pv, tv)
+
+
+def _oracle(tab, c):
+    """coal's signed distance, normal (i → j) and witness points, computed relative to x_i in units of L."""
+    L = min(c.sa, c.sb)
+    va, ta = _local(tab, c.ki)
+    vb, tb = _local(tab, c.kj)
+    A = _coal_convex(va * (c.sa / L), ta)
+    B = _coal_convex(vb * (c.sb / L), tb)
+    rot = lambda q: Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()  # noqa: E731
+    TA = coal.Transform3s(rot(c.qa), np.zeros(3))
+    TB = coal.Transform3s(rot(c.qb), (np.asarray(c.xb) - np.asarray(c.xa)) / L)
+    # coal.distance with signed distance (GJK, then EPA when the cores overlap) ...
+    req = coal.DistanceRequest()
+    req.gjk_tolerance = req.epa_tolerance = 1e-12  # (at 1e-13 coal's GJK breaks down on some pairs: d = 0)
+    req.gjk_max_iterations = req.epa_max_iterations = 10000
+    req.enable_signed_distance = True
+    res = coal.DistanceResult()
+    d = coal.distance(A, TA, B, TB, req, res)
+    n, pa, pb = np.array(res.normal), res.getNearestPoint1(), res.getNearestPoint2()
+    if d < 0:  # ... and, for overlapping cores, coal.collide's contact (EPA), which must agree
+        creq = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, 1)
+        creq.gjk_tolerance = creq.epa_tolerance = 1e-12
+        creq.gjk_max_iterations = creq.epa_max_iterations = 10000
+        cres = coal.CollisionResult()
+        assert coal.collide(A, TA, B, TB, creq, cres)
+        ct = cres.getContact(0)
+        assert abs(ct.penetration_depth - d) <= 1e-9, "the two coal queries disagree"
+        d, n, pa, pb = ct.penetration_depth, np.array(ct.normal), ct.getNearestPoint1(), ct.getNearestPoint2()
+    return d * L, n / np.linalg.norm(n), np.asarray(c.xa) + np.asarray(pa) * L, np.asarray(c.xa) + np.asarray(pb) * L
+
+
+def _overlap_along(Aw, Bw, u):
+    """Overlap of the projections of A and B along u (u from A to B); the depth is its minimum over u."""
+    return (Aw @ u).max() - (Bw @ u).min()
+
+
+def _edges(t):
+    """Hull edges (vertex pairs) with their two adjacent triangles."""
+    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    f = np.tile(np.arange(len(t)), 3)
+    key = np.sort(e, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    key, f = key[order], f[order]
+    assert np.all(key[0::2] == key[1::2])  # closed mesh: each edge twice
+    return key[0::2], f[0::2], f[1::2]
+
+
+def _mtv_axes(Aw, Bw, ta, tb):
+    """Exact penetration depth of two polytopes by brute force, and the candidate axes with their overlap.
+
+    The depth is min over unit u of the overlap along u, attained at a facet normal of D = B ⊕ (−A): a face
+    normal of A or of B, or the cross product of an edge of A and an edge of B whose arcs on the Gauss map
+    (of A and of −A's... i.e. of B and −A) cross. Every candidate is evaluated with both signs."""
+    na, nb = _face_normals(Aw, ta), _face_normals(Bw, tb)
+    ea, fa1, fa2 = _edges(ta)
+    eb, fb1, fb2 = _edges(tb)
+    # Gauss-map arcs: A's edge between −na[f1] and −na[f2] (faces of −A), B's between nb[g1] and nb[g2]
+    A1, A2 = -na[fa1][:, None, :], -na[fa2][:, None, :]
+    B1, B2 = nb[fb1][None, :, :], nb[fb2][None, :, :]
+    nA = np.cross(A1, A2)
+    nB = np.cross(B1, B2)
+    cba = np.einsum("ijk,ijk->ij", B1, nA)
+    dba = np.einsum("ijk,ijk->ij", B2, nA)
+    adc = np.einsum("ijk,ijk->ij", A1, nB)
+    bdc = np.einsum("ijk,ijk->ij", A2, nB)
+    cross = (cba * dba < 0) & (adc * bdc < 0) & (cba * bdc > 0)
+    ia, ib = np.nonzero(cross)
+    u = np.cross(Aw[ea[ia, 1]] - Aw[ea[ia, 0]], Bw[eb[ib, 1]] - Bw[eb[ib, 0]])
+    ln = np.linalg.norm(u, axis=1)
+    u = u[ln > 0] / ln[ln > 0][:, None]
+    axes = np.concatenate([na, nb, u])
+    axes = np.concatenate([axes, -axes])
+    ov = (Aw @ axes.T).max(axis=0) - (Bw @ axes.T).min(axis=0)
+    return ov.min(), axes, ov
+
+
+def _sat_depth(Aw, Bw, ta, tb):
+    return _mtv_axes(Aw, Bw, ta, tb)[0]
+
+
+# -- case generators -------------------------------------------------------------------------------------------
+
+def _rq(rng):
+    return _quat(Rotation.random(random_state=rng))
+
+
+def _shifted(tab, c, target, L):
+    """Move body j along the oracle normal so that the signed distance becomes ``target`` (exact, with that
+    normal, for target ≥ 0 from a separated start; an overlap of −target along it otherwise)."""
+    d0, n0, _, _ = _oracle(tab, c)
+    assert d0 > 0
+    xb = np.asarray(c.xb) + (target - d0) * n0
+    if target < 0:  # the oracle's (the nearest feature of D at touching may be an edge or vertex of D)
+        return c._replace(xb=xb, exact_dist=None, exact_n=None)
+    # below ~100 ulps of the coordinates the normal is that of an exact contact: unique only at a face of D
+    return c._replace(xb=xb, exact_dist=target, exact_n=n0 if target > FP_TOUCH * L else None)
+
+
+def _generic(tab, rng, cls, kinds, target, sizes=(1.0, 1.0), offset=0.0):
+    ki, kj = rng.choice(kinds, 2)
+    s = 10 ** rng.uniform(np.log10(sizes[0]), np.log10(sizes[1]))  # log-uniform scale
+    sa, sb = s, s * rng.uniform(0.6, 1.6)
+    L = min(sa, sb)
+    xa = rng.normal(size=3) * offset * L
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    c = Case(cls, int(ki), int(kj), xa, _rq(rng), sa, xa + u * 12.0 * L, _rq(rng), sb, None, None)
+    return _shifted(tab, c, target * L, L)
+
+
+def _feature(tab, rng, cls, kind, delta):
+    """Exact constructions: face–face, edge–edge, vertex–face at signed plane separation ``delta`` (×L)."""
+    ki, kj = int(rng.choice([SMALL, FEW, MEDIUM])), int(rng.choice([SMALL, FEW, MEDIUM]))
+    va, ta = _local(tab, ki)
+    vb, tb = _local(tab, kj)
+    sa, sb = 1.0, rng.uniform(0.7, 1.4)
+    L = min(sa, sb)
+    ra = Rotation.random(random_state=rng)
+    xa = rng.normal(size=3)
+    na, nb = _face_normals(va, ta), _face_normals(vb, tb)
+    spin = rng.uniform(0, 2 * np.pi)
+    if kind == "face":
+        f = rng.integers(len(ta))
+        u = ra.apply(na[f])
+        pa = xa + sa * ra.apply(va[ta[f]].mean(axis=0))
+        g = rng.integers(len(tb))
+        rb = _align(nb[g], -u, spin)
+        xb = pa + delta * L * u - sb * rb.apply(vb[tb[g]].mean(axis=0))
+    elif kind == "vertex":
+        f = rng.integers(len(ta))
+        u = ra.apply(na[f])
+        pa = xa + sa * ra.apply(va[ta[f]].mean(axis=0))
+        w = rng.integers(len(vb))
+        cone = nb[np.any(tb == w, axis=1)].sum(axis=0)
+        rb = _align(cone, -u, spin)
+        xb = pa + delta * L * u - sb * rb.apply(vb[w])
+    else:  # edge: the bisector of an edge's two faces is interior to its normal cone
+        def edge(v, t, nrm):
+            while True:
+                f = rng.integers(len(t))
+                k = rng.integers(3)
+                p, q = t[f, k], t[f, (k + 1) % 3]
+                g = [h for h in range(len(t)) if h != f and p in t[h] and q in t[h]][0]
+                bis = nrm[f] + nrm[g]
+                if np.linalg.norm(bis) > 0.2 and nrm[f] @ nrm[g] < 0.99:
+                    return p, q, bis / np.linalg.norm(bis)
+        p, q, bisa = edge(va, ta, na)
+        u = ra.apply(bisa)
+        pa = xa + sa * ra.apply(0.5 * (va[p] + va[q]))
+        r_, s_, bisb = edge(vb, tb, nb)
+        rb = _align(bisb, -u, spin)
+        xb = pa + delta * L * u - sb * rb.apply(0.5 * (vb[r_] + vb[s_]))
+    exact = delta * L if delta >= 0 else None
+    return Case(cls, ki, kj, xa, _quat(ra), sa, xb, _quat(rb), sb, exact, u if delta > -1e-8 else None)
+
+
+def _cases(tab, cls, seed):
+    rng = np.random.default_rng(seed)
+    generic = [SMALL, MEDIUM, ELONG, ELONG2, CUBE, FEW]
+    out = []
+    if cls == "separated":
+        out = [_generic(tab, rng, cls, generic, 10 ** rng.uniform(-4, 0.3)) for _ in range(80)]
+    elif cls == "touching":
+        out = [_generic(tab, rng, cls, generic, rng.uniform(-1e-9, 1e-9)) for _ in range(30)]
+        out += [_feature(tab, rng, cls, ("face", "edge", "vertex")[k % 3], rng.uniform(-1e-9, 1e-9))
+                for k in range(30)]
+        out += [_generic(tab, rng, cls, generic, 0.0) for _ in range(10)]
+    elif cls == "overlapping":
+        out = [_generic(tab, rng, cls, generic, -(10 ** rng.uniform(-4, -1))) for _ in range(80)]
+    elif cls == "deep":
+        for k in range(40):
+            ki, kj = (int(x) for x in rng.choice(generic, 2))
+            sa, sb = 1.0, rng.uniform(0.6, 1.6)
+            xa = rng.normal(size=3)
+            xb = xa + rng.normal(size=3) * 0.2
+            out.append(Case(cls, ki, kj, xa, _rq(rng), sa, xb, _rq(rng), sb, None, None))
+    elif cls == "coincident":  # identical shapes in the same pose: D symmetric about the origin
+        for k in generic:
+            q = _rq(np.random.default_rng(seed + k))
+            out.append(Case(cls, k, k, np.zeros(3), q, 1.0, np.zeros(3), q, 1.0, None, None))
+    elif cls in ("face", "edge", "vertex"):
+        out = [_feature(tab, rng, cls, cls, d) for d in
+               np.concatenate([10 ** rng.uniform(-6, 0, 30), -(10 ** rng.uniform(-5, -1.5, 30))])]
+    elif cls == "elongated":
+        out = [_generic(tab, rng, cls, [ELONG, ELONG2], t) for t in
+               np.concatenate([10 ** rng.uniform(-4, 0, 25), rng.uniform(-1e-9, 1e-9, 10),
+                               -(10 ** rng.uniform(-4, -0.7, 25))])]
+    elif cls == "sizes":
+        out = [_generic(tab, rng, cls, generic, t, sizes=(1e-3, 1e3), offset=10.0) for t in
+               np.concatenate([10 ** rng.uniform(-4, 0, 30), -(10 ** rng.uniform(-4, -1, 30))])]
+    return out
+
+
+CLASSES = ["separated", "touching", "overlapping", "deep", "coincident", "face", "edge", "vertex",
+           "elongated", "sizes"]
+TIES_ALLOWED = {"touching", "deep", "coincident"}
+
+
+# -- the checks ------------------------------------------------------------------------------------------------
+
+def _angle(a, b):
+    return float(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0)))
+
+
+def _check(tab, c, r, ref, where=""):
+    """Assert one result against the oracle; returns 1 when the penetration normal was a tie."""
+    status, dist, n, pa, pb = r[0], r[1], np.array(r[2:5]), np.array(r[5:8]), np.array(r[8:11])
+    L = min(c.sa, c.sb)
+    dref, nref = ref[0], ref[1]
+    msg = f"{where}{c.cls} {c.ki}-{c.kj} s={c.sa:.3g}: status {status} dist {dist / L:.17g}·L, oracle {dref / L:.17g}·L"
+    assert status >= 0, msg
+    assert abs(np.linalg.norm(n) - 1.0) < 1e-12, msg
+    assert abs(dist - dref) <= DIST_TOL * L, msg
+    if c.exact_dist is not None:
+        assert abs(dist - c.exact_dist) <= DIST_TOL * L, msg + f" exact {c.exact_dist / L:.6g}·L"
+    tol = TOL * L
+    if abs(dist) <= 0.5 * tol:
+        assert status == 2, msg
+    elif dist > 2 * tol:
+        assert status == 0, msg
+    elif dist < -2 * tol:
+        assert status == 1, msg
+    # witnesses: pb − pa = dist·n; each on its core's supporting plane along n and inside its hull
+    assert np.linalg.norm(pb - pa - dist * n) <= WIT_TOL * L, msg
+    Aw = _world(tab, c.ki, c.xa, c.qa, c.sa)
+    Bw = _world(tab, c.kj, c.xb, c.qb, c.sb)
+    assert abs((Aw @ n).max() - pa @ n) <= BND_TOL * L, msg
+    assert abs((Bw @ n).min() - pb @ n) <= BND_TOL * L, msg
+    for W, t, p in ((Aw, _local(tab, c.ki)[1], pa), (Bw, _local(tab, c.kj)[1], pb)):
+        fn = _face_normals(W, t)
+        assert np.all(np.einsum("ij,ij->i", fn, p - W[t[:, 0]]) <= BND_TOL * L), msg + " witness outside"
+    # normal
+    if c.exact_n is not None:
+        assert _angle(n, c.exact_n) <= ANG_TOL, msg + f" angle to exact {_angle(n, c.exact_n):.3g}"
+    if dref > FP_TOUCH * L:
+        assert _angle(n, nref) <= ANG_TOL, msg + f" angle {_angle(n, nref):.3g}"
+        return 0
+    if _angle(n, nref) <= ANG_TOL:
+        return 0
+    # the normals differ: brute force decides. Our n must attain the depth, and either it is the unique
+    # minimiser (coal's normal is then off: coal's EPA normal is not always consistent with its own depth at
+    # depths ~1e-10) or the minimisers spread over more than 2·ANG_TOL (a tie: the normal is not unique).
+    assert abs(_overlap_along(Aw, Bw, n) + dist) <= DIST_TOL * L, msg + " n does not attain the depth"
+    depth, axes, ov = _mtv_axes(Aw, Bw, _local(tab, c.ki)[1], _local(tab, c.kj)[1])
+    assert abs(depth + dist) <= DIST_TOL * L, msg + f" brute-force depth {depth / L:.17g}·L"
+    best = axes[ov <= depth + DIST_TOL * L]
+    spread = max(_angle(best[0], b) for b in best)
+    if spread <= 2 * ANG_TOL:
+        assert min(_angle(n, b) for b in best) <= ANG_TOL, msg + " not the unique minimiser"
+        return 0
+    return 1
+
+
+def _perturbed(c, rng, L):
+    """The same pair a DEM step later: both bodies moved by ~1e-4·L and turned by ~1e-4 rad."""
+    def turn(q):
+        r = Rotation.from_rotvec(rng.normal(size=3) * 1e-4) * Rotation.from_quat([q[1], q[2], q[3], q[0]])
+        return _quat(r)
+    return c._replace(xa=c.xa + rng.normal(size=3) * 1e-4 * L, xb=c.xb + rng.normal(size=3) * 1e-4 * L,
+                      qa=turn(c.qa), qb=turn(c.qb), exact_dist=None, exact_n=None)
+
+
+@pytest.mark.parametrize("cls", CLASSES)
+def test_against_oracle_cold_and_warm(table, cls):
+    cases = _cases(table, cls, seed=CLASSES.index(cls) + 7)
+    rng = np.random.default_rng(99)
+    ties = 0
+    it_cold = it_warm = 0
+    for c in cases:
+        ref = _oracle(table, c)
+        r = _query(table, c)
+        ties += _check(table, c, r, ref)
+        if c.cls in ("face", "edge", "vertex") and max(len(_local(table, c.ki)[0]), len(_local(table, c.kj)[0])) <= 20 \
+                and ref[0] < 0:
+            Aw = _world(table, c.ki, c.xa, c.qa, c.sa)
+            Bw = _world(table, c.kj, c.xb, c.qb, c.sb)
+            sat = _sat_depth(Aw, Bw, _local(table, c.ki)[1], _local(table, c.kj)[1])
+            assert abs(sat + r[1]) <= DIST_TOL * min(c.sa, c.sb)
+        # warm start: the next step's query from this step's normal and hints equals a cold one there
+        c2 = _perturbed(c, rng, min(c.sa, c.sb))
+        cold = _query(table, c2)
+        warm = _query(table, c2, g=r[2:5], ha=r[11], hb=r[12])
+        ref2 = _oracle(table, c2)
+        ties += _check(table, c2, cold, ref2, "cold ")
+        ties += _check(table, c2, warm, ref2, "warm ")
+        assert abs(warm[1] - cold[1]) <= DIST_TOL * min(c.sa, c.sb)
+        it_cold += cold[13]
+        it_warm += warm[13]
+    if cls not in TIES_ALLOWED:
+        assert ties == 0
+    if cls != "coincident":
+        assert it_warm < it_cold, (it_warm, it_cold)
+
+
+def test_case_count(table):
+    n = sum(len(_cases(table, cls, seed=CLASSES.index(cls) + 7)) for cls in CLASSES)
+    assert n >= 500
+
+
+# -- exact, hand-made configurations: cubes (coplanar faces, exact ties, degenerate GJK simplices) ------------
+
+@pytest.mark.parametrize("delta", [0.3, 1e-6, 1e-12, 0.0, -1e-12, -1e-6, -0.05])
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])
+def test_axis_aligned_cubes_face_to_face(table, delta, scale):
+    """Two aligned cubes (half side 0.8·s) side by side along x with a lateral offset: distance (or depth)
+    exactly δ·s along +x, the origin on a face of D for δ = 0."""
+    q = np.array([1.0, 0, 0, 0])
+    c = Case("cube", CUBE, CUBE, np.zeros(3), q, scale, np.array([1.6 + delta, 0.3, -0.2]) * scale, q, scale,
+             None, None)
+    r = _query(table, c)
+    assert abs(r[1] - delta * scale) <= 1e-12 * scale
+    assert _angle(np.array(r[2:5]), np.array([1.0, 0, 0])) <= 1e-9
+    assert np.linalg.norm(np.array(r[8:11]) - r[5:8] - r[1] * np.array(r[2:5])) <= WIT_TOL * scale
+    assert r[0] == (2 if abs(delta) * scale <= TOL * scale else (0 if delta > 0 else 1))
+
+
+def test_coincident_cubes_depth_is_the_width(table):
+    q = np.array([1.0, 0, 0, 0])
+    c = Case("cube", CUBE, CUBE, np.zeros(3), q, 1.0, np.zeros(3), q, 1.0, None, None)
+    r = _query(table, c)
+    assert r[0] == 1 and abs(r[1] + 1.6) <= 1e-12
+    assert np.max(np.abs(r[2:5])) == pytest.approx(1.0, abs=1e-12)  # one of the six tied axes
+
+
+def test_edge_on_edge_and_vertex_on_vertex_cubes(table):
+    """Cube B turned 45° about z and put edge-to-face; then corner to corner along the diagonal."""
+    rz = _quat(Rotation.from_rotvec([0, 0, np.pi / 4]))
+    q0 = np.array([1.0, 0, 0, 0])
+    h = 0.8
+    for delta in (0.1, 1e-9, 0.0, -1e-9, -0.01):
+        c = Case("cube", CUBE, CUBE, np.zeros(3), q0, 1.0, np.array([h + h * np.sqrt(2) + delta, 0, 0]), rz, 1.0,
+                 None, None)
+        r = _query(table, c)
+        assert abs(r[1] - delta) <= 1e-12 and _angle(np.array(r[2:5]), [1.0, 0, 0]) <= 1e-6, (delta, r)
+    d = np.ones(3) / np.sqrt(3)
+    for delta in (0.1, 1e-9, 0.0):
+        c = Case("cube", CUBE, CUBE, np.zeros(3), q0, 1.0, np.full(3, 2 * h) + delta * d, q0, 1.0, None, None)
+        r = _query(table, c)
+        assert abs(r[1] - delta) <= 1e-12, (delta, r)
+        if delta > 0:
+            assert _angle(np.array(r[2:5]), d) <= 1e-6
+
+
+# -- support ---------------------------------------------------------------------------------------------------
+
+def test_support_is_the_argmax(table):
+    rng = np.random.default_rng(5)
+    for k in range(table.n):
+        v0, v1 = int(table.vstart[k]), int(table.vstart[k + 1])
+        V = table.verts[v0:v1]
+        for _ in range(200):
+            d = rng.normal(size=3)
+            hint = int(rng.integers(v0 - 3, v1 + 3))  # outside [v0, v1) → v0
+            s = support(table.verts, table.nstart, table.nbr, v0, v1, d[0], d[1], d[2], hint)
+            assert v0 <= s < v1
+            assert table.verts[s] @ d >= (V @ d).max() - 1e-14 * np.abs(V).max() * np.linalg.norm(d)
+            assert s == support(table.verts, table.nstart, table.nbr, v0, v1, d[0], d[1], d[2], hint)
+
+
+def test_support_ties_are_deterministic(table):
+    """Along +x the cube's four +x vertices tie: any of them is right, and the choice depends only on
+    (direction, hint)."""
+    v0, v1 = int(table.vstart[CUBE]), int(table.vstart[CUBE + 1])
+    for hint in [-1, *range(v0, v1)]:
+        s = [support(table.verts, table.nstart, table.nbr, v0, v1, 1.0, 0.0, 0.0, hint) for _ in range(3)]
+        assert len(set(s)) == 1 and table.verts[s[0], 0] == pytest.approx(0.8)
+
+
+# -- status ----------------------------------------------------------------------------------------------------
+
+def test_iteration_caps_give_negative_status(table):
+    rng = np.random.default_rng(3)
+    sep = _generic(table, rng, "separated", [ELONG], 0.05)
+    over = _generic(table, rng, "overlapping", [ELONG], -0.05)
+    for c, gjk_cap, epa_cap in ((sep, 1, EPA_MAX_ITER), (over, GJK_MAX_ITER, 1), (over, 1, EPA_MAX_ITER)):
+        pos = np.array([c.xa, c.xb])
+        quat = np.array([c.qa, c.qb])
+        full = core_query(table.verts, table.vstart, table.nstart, table.nbr, pos, quat, 0, c.sa, c.ki, 1, c.sb,
+                          c.kj, 0.0, 0.0, 0.0, -1, -1, TOL)
+        assert full[0] >= 0 and full[13] > 2
+        r = core_query_capped(table.verts, table.vstart, table.nstart, table.nbr, pos, quat, 0, c.sa, c.ki, 1,
+                              c.sb, c.kj, 0.0, 0.0, 0.0, -1, -1, TOL, gjk_cap, epa_cap)
+        assert r[0] < 0
+        assert np.all(np.isfinite(r[1:11]))
+        assert abs(np.linalg.norm(r[2:5]) - 1.0) < 1e-9  # a usable (if rough) estimate

@@ -1,0 +1,177 @@
+"""Rigid-body dynamics of rounded polyhedra against closed forms and conservation laws (issue 10)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import grainlab as gl
+from grainlab import measure
+from grainlab.law import wall_stiffness
+from grainlab.shapes.polyhedron import polyhedron
+from grainlab.shapes.table import ShapeTable
+from grainlab.state import polyhedra, rotation_matrices
+
+G = 9.81
+RHO = 2650.0
+LAW = gl.ContactLaw(emod=300e6, kn_ks=2.0, mu=0.5, mu_r=0.0)
+
+
+def _box(a, b, c, rounding=1e-4):
+    x, y, z = np.meshgrid([-a / 2, a / 2], [-b / 2, b / 2], [-c / 2, c / 2], indexing="ij")
+    return polyhedron(np.stack([x.ravel(), y.ravel(), z.ravel()], 1), rounding, name="box")
+
+
+def _icosphere(level=3):
+    t = (1 + 5**0.5) / 2
+    v = [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
+         [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]]
+    f = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+         [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11],
+         [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    v = [np.array(p, float) / np.linalg.norm(p) for p in v]
+    for _ in range(level):
+        cache, nf = {}, []
+
+        def mid(i, j):
+            key = (min(i, j), max(i, j))
+            if key not in cache:
+                m = v[i] + v[j]
+                v.append(m / np.linalg.norm(m))
+                cache[key] = len(v) - 1
+            return cache[key]
+        for a, b, c in f:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            nf += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+        f = nf
+    return np.array(v)
+
+
+def _one(shape, pos=(0.0, 0.0, 0.0), size=1e-3, quat=None, omega=None, vel=None):
+    table = ShapeTable.of([shape])
+    p = polyhedra([pos], [size], [0], table, density=RHO, quat=None if quat is None else [quat],
+                  omega=None if omega is None else [omega], vel=None if vel is None else [vel])
+    return p, table
+
+
+def _free_rotor(omega_body, dt_omega=2e-3):
+    """A torque-free asymmetric box spinning at ``omega_body`` (body frame); returns the sim and dt."""
+    shape = _box(1.0, 0.7, 0.45)
+    p, table = _one(shape, size=1.0, omega=omega_body)  # identity orientation: body = world at t = 0
+    sim = gl.Simulation(p, law=LAW, damping=0.0, shapes=table)
+    sim.dt = min(sim.critical_timestep(), dt_omega / np.linalg.norm(omega_body))
+    return sim
+
+
+def test_torque_free_body_keeps_energy_and_angular_momentum():
+    """DLM splitting: |L| and L itself exact to round-off; energy error bounded O((ω dt)²), no drift."""
+    sim = _free_rotor(np.array([0.1, 1.3, -0.8]))
+    p = sim.particles
+    e0 = measure.kinetic_energy(p)
+    l0 = gl.state.world_angmom(p.quat, p.inertia, p.omega)[0].copy()
+    worst_e = worst_l = 0.0
+    for _ in range(5):
+        sim.run(1000)
+        e = measure.kinetic_energy(p)
+        lw = gl.state.world_angmom(p.quat, p.inertia, p.omega)[0]
+        worst_e = max(worst_e, abs(e / e0 - 1.0))
+        worst_l = max(worst_l, np.linalg.norm(lw - l0) / np.linalg.norm(l0))
+    # spec: < 1e-6 per 1000 steps. ω·dt = 2e-3: the splitting's energy error is ~(ω dt)² / 24 ≈ 2e-7
+    assert worst_e < 1e-6
+    assert worst_l < 1e-12  # each sub-rotation turns Q and L_b oppositely: Q·L_b is kept to round-off
+    assert np.allclose(np.linalg.norm(p.quat, axis=1), 1.0, atol=1e-14)
+
+
+def test_intermediate_axis_is_unstable_and_the_others_are_stable():
+    """Dzhanibekov effect: a spin about the intermediate principal axis flips; about the smallest and
+    largest axes it stays put."""
+    eps = 1e-3
+
+    def body_omega(sim):
+        q = rotation_matrices(sim.particles.quat)[0]
+        return q.T @ sim.particles.omega[0]
+
+    flips = {}
+    for axis in range(3):
+        w = np.full(3, eps)
+        w[axis] = 1.0
+        sim = _free_rotor(w)  # 1 m, 1 rad/s, dt ≈ 1.8 ms: the flip takes ~ ln(1/eps)/0.37 s⁻¹ ≈ 19 s
+        seen = 1.0
+        for _ in range(100):  # 90 s
+            sim.run(500)
+            seen = min(seen, body_omega(sim)[axis])
+        flips[axis] = seen
+    assert flips[1] < -0.9  # the intermediate axis turned over (ω₂ → −ω₂)
+    assert flips[0] > 0.99 and flips[2] > 0.99  # the others wobble by O(eps) only
+
+
+def _floor(mu=0.5, normal=(0.0, 0.0, 1.0)):
+    return gl.walls([[0, 0, 0]], [normal], ["floor"], mu=mu, mu_r=0.0)
+
+
+def test_faceted_sphere_hits_a_wall_like_a_sphere():
+    """A finely faceted polyhedral sphere (642 vertices) bounces off a wall with the contact duration of
+    a sphere of the same volume-equivalent radius, π·sqrt(m/Kn), within 2 %."""
+    size, v0 = 1e-3, 0.05
+    shape = polyhedron(_icosphere(3), 1e-4, name="icosphere")
+    p, table = _one(shape, pos=(0, 0, size * shape.dims[2] / 2 + 1e-6), size=size, vel=(0, 0, -v0))
+    sim = gl.Simulation(p, _floor(), LAW, damping=0.0, shapes=table)
+    sim.dt = sim.critical_timestep() / 50.0
+    touching = 0
+    for _ in range(200_000):
+        sim.step()
+        on = bool(sim.contacts.wov.size and sim.contacts.wov[0] > 0.0)
+        touching += on
+        if touching and not on:
+            break
+    kn = wall_stiffness(LAW.emod, LAW.kn_ks, size)[0]
+    expected = math.pi * math.sqrt(p.mass[0] / kn)
+    assert touching * sim.dt == pytest.approx(expected, rel=0.02)
+    assert p.vel[0, 2] == pytest.approx(v0, rel=0.02)  # undamped: it comes back at its impact speed
+
+
+def test_cube_resting_on_a_wall_has_static_overlap_mg_over_kn():
+    size = 1e-3
+    shape = _box(1.0, 0.9, 0.8)  # distinct axes: the principal frame is the box's (body z = shortest edge)
+    half = size * shape.dims[2] / 2
+    p, table = _one(shape, pos=(0, 0, half + 0.05 * size), size=size)
+    sim = gl.Simulation(p, _floor(), LAW, damping=0.7, gravity=(0, 0, -G), shapes=table)
+    sim.run(30_000)
+    kn = wall_stiffness(LAW.emod, LAW.kn_ks, size)[0]
+    assert sim.contacts.wov[0] == pytest.approx(p.mass[0] * G / kn, rel=1e-4)  # static, damped residue only
+    assert sim.walls.force[0, 2] == pytest.approx(-p.mass[0] * G, rel=1e-4)
+    # the load sits at the middle of the bottom face: no tilt develops
+    assert np.linalg.norm(p.omega[0]) < 1e-6
+
+
+@pytest.mark.parametrize("ratio", [0.8, 1.2])
+def test_cube_on_an_incline_sticks_or_slides_at_tan_theta_equal_mu(ratio):
+    """On a plane tilted by θ, a box sticks when tan θ < μ and slides with a = g (sin θ − μ cos θ)
+    otherwise (tan θ ≤ 0.6 < its width over height: it cannot tip)."""
+    mu = 0.5
+    theta = math.atan(ratio * mu)
+    n = np.array([-math.sin(theta), 0.0, math.cos(theta)])  # the plane's normal, tilted about y
+    up = np.array([math.cos(theta), 0.0, math.sin(theta)])  # up the slope
+    size = 1e-3
+    shape = _box(1.0, 0.9, 0.8)
+    half = size * shape.dims[2] / 2
+    c, s = math.cos(-theta / 2), math.sin(-theta / 2)
+    quat = (c, 0.0, s, 0.0)  # a rotation by −θ about y: the bottom face parallel to the plane
+    kn = wall_stiffness(LAW.emod, LAW.kn_ks, size)[0]
+    p, table = _one(shape, pos=n * half, size=size, quat=quat)
+    m = p.mass[0]
+    p.pos[0] = n * (half - m * G * math.cos(theta) / kn)  # seated at its static overlap
+    sim = gl.Simulation(p, gl.walls([[0, 0, 0]], [n], ["plane"], mu=mu, mu_r=0.0), LAW, damping=0.0,
+                        gravity=(0, 0, -G), shapes=table)
+    sim.dt = sim.critical_timestep() / 5.0
+    # undamped, the box rocks on its single contact point and its normal force swings about m g cos θ;
+    # 20 ms (≈ 60 rocking periods) average the swings out of the sliding distance
+    t_end = 2e-2
+    x0 = p.pos[0].copy()
+    sim.run(int(t_end / sim.dt))
+    along = float((p.pos[0] - x0) @ up)  # displacement up the slope (negative: down)
+    if ratio < 1.0:
+        assert abs(along) < 1e-3 * size  # sticks: only the elastic shear spring's creep
+    else:
+        a = G * (math.sin(theta) - mu * math.cos(theta))
+        assert -along == pytest.approx(0.5 * a * (sim.step_count * sim.dt) ** 2, rel=0.02)
