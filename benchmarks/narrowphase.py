@@ -3,10 +3,16 @@
 Three templates like the paper's Group 1 (Table 1): random convex hulls of 128, 78 and 203 points on
 ellipsoids of aspect ratio 2.3, 1.59 and 1.85 (L1 : L2 : L3 = AR : 1 : 0.8), scaled to a volume-equivalent
 radius of 1. For each of the six template pairs, ``--configs`` random configurations (random orientations,
-random direction between the centres, size ratio up to 1.5) are placed at the two typical DEM states:
+random direction between the centres, size ratio up to 1.5) are placed at the typical DEM states:
 
 * ``separated``: cores 1e-2 × the size apart (GJK only);
-* ``penetrating``: cores overlapping by about 1e-3 × the size (GJK + EPA).
+* ``penetrating``: cores overlapping by about 1e-3 × the size (GJK + EPA), body j having come in along
+  a random direction (the contact then lies generically inside a facet of D: vertex–face or edge–edge);
+* ``penetrating_vertex_contact``: the same depth, body j pushed in along the closest-point normal of a
+  far-away start, which makes a vertex–vertex contact (a vertex of D): EPA's worst case.
+
+With the paper's relative rounding of 1e-4 (Section 3.2), an overlap of 1e-3 of the size means
+penetrating cores: that is the common case of a packing, not the exception.
 
 Each configuration is then moved as in one DEM step (centres by 1e-4 × size, orientations by 1e-4 rad):
 ``cold`` queries it from scratch (zero guess, no hints), ``warm`` from the previous step's normal and
@@ -100,8 +106,25 @@ def _qmul(a, b):
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
 
 
-def _configs(tab, run, ka, kb, m, target, rng):
-    """m configurations of templates (ka, kb) at core signed distance ≈ target × min size."""
+def _query_all(tab, run, pos, quat, size, shape):
+    m = pos.shape[0] // 2
+    g = np.zeros((m, 6))
+    hint = -np.ones((m, 4), np.int64)
+    d = np.empty(m)
+    run(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, size, shape, g, hint, d, np.empty(m, np.int64),
+        np.empty(m, np.int64))
+    return d, g[:, 3:6].copy()
+
+
+def _configs(tab, run, ka, kb, m, target, rng, placement):
+    """m configurations of templates (ka, kb) at core signed distance ≈ target × min size.
+
+    placement "approach": body j comes from far away along a random direction u until the cores touch
+    (bisection on the signed distance, convex along the line), then moves on along u until the target —
+    the way contacts form in a packing: the first touch is generically inside a facet of D (vertex–face or
+    edge–edge). placement "normal": body j is moved along the closest-point normal of the far-away start,
+    which makes the contact at a vertex of D (vertex–vertex): EPA's worst case, where all the facets around
+    that vertex lie within the depth."""
     size = np.empty(2 * m)
     size[0::2] = 1.0
     size[1::2] = rng.uniform(1.0 / 1.5, 1.5, m)
@@ -112,15 +135,32 @@ def _configs(tab, run, ka, kb, m, target, rng):
     u /= np.linalg.norm(u, axis=1)[:, None]
     pos = np.zeros((2 * m, 3))
     pos[0::2] = rng.uniform(-1, 1, (m, 3))
-    pos[1::2] = pos[0::2] + 12.0 * u
     L = np.minimum(size[0::2], size[1::2])
-    for _ in range(2):  # place along the normal: exact for separation, ≈ for overlap; then re-place once
-        g = np.zeros((m, 6))
-        hint = -np.ones((m, 4), np.int64)
-        d = np.empty(m)
-        run(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, size, shape, g, hint, d, np.empty(m, np.int64),
-            np.empty(m, np.int64))
-        pos[1::2] += (target * L - d)[:, None] * g[:, 3:6]
+    far = 12.0 * L
+    if placement == "normal":
+        pos[1::2] = pos[0::2] + far[:, None] * u
+        for _ in range(2):  # along the normal: exact for a separation; for an overlap, re-placed once
+            d, n = _query_all(tab, run, pos, quat, size, shape)
+            pos[1::2] += (target * L - d)[:, None] * n
+    else:
+        lo, hi = np.zeros(m), far.copy()  # signed distance < 0 at s = lo (centres together), > 0 at hi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            pos[1::2] = pos[0::2] + mid[:, None] * u
+            d, _ = _query_all(tab, run, pos, quat, size, shape)
+            lo, hi = np.where(d > 0, lo, mid), np.where(d > 0, mid, hi)
+        s = hi.copy()
+        if target > 0:
+            pos[1::2] = pos[0::2] + s[:, None] * u  # touching: move out along the normal, exactly
+            d, n = _query_all(tab, run, pos, quat, size, shape)
+            pos[1::2] += (target * L - d)[:, None] * n
+        else:
+            step = -target * L
+            for _ in range(3):  # on along u, the depth ≈ linear in the step
+                pos[1::2] = pos[0::2] + (s - step)[:, None] * u
+                d, _ = _query_all(tab, run, pos, quat, size, shape)
+                step = step * np.clip(target * L / np.minimum(d, -1e-300), 0.2, 5.0)
+            pos[1::2] = pos[0::2] + (s - step)[:, None] * u
     # one DEM step later
     pos2 = pos + rng.normal(size=pos.shape) * STEP_MOVE * np.repeat(L, 2)[:, None]
     rv = rng.normal(size=(2 * m, 3)) * STEP_MOVE
@@ -147,13 +187,15 @@ def _time(tab, run, pos, quat, size, shape, g0, h0, repeat):
 
 def _compile_times():
     """First-call time of core_query in fresh processes: empty cache (compile) and filled cache (load)."""
-    code = ("import time, numpy as np; t0 = time.perf_counter(); "
-            "from grainlab.shapes.gjk import core_query; t1 = time.perf_counter(); "
-            "v = np.array([[1.,1,1],[1,-1,-1],[-1,1,-1],[-1,-1,1]]); "
-            "from grainlab.shapes.table import adjacency; ns, nb = adjacency(np.array([[0,1,2],[0,3,1],[0,2,3],[1,3,2]]), 4); "
-            "vs = np.array([0, 4]); pos = np.array([[0.,0,0],[3,0,0]]); q = np.array([[1.,0,0,0],[1,0,0,0]]); "
-            "t2 = time.perf_counter(); core_query(v, vs, ns, nb, pos, q, 0, 1.0, 0, 1, 1.0, 0, 0., 0., 0., -1, -1, 1e-10); "
-            "t3 = time.perf_counter(); print(t3 - t2)")
+    code = ("import time, numpy as np\n"
+            "from grainlab.shapes.gjk import core_query\n"
+            "from grainlab.shapes.table import adjacency\n"
+            "v = np.array([[1.,1,1],[1,-1,-1],[-1,1,-1],[-1,-1,1]])\n"
+            "ns, nb = adjacency(np.array([[0,1,2],[0,3,1],[0,2,3],[1,3,2]]), 4)\n"
+            "vs = np.array([0, 4]); pos = np.array([[0.,0,0],[3,0,0]]); q = np.array([[1.,0,0,0],[1,0,0,0]])\n"
+            "t = time.perf_counter()\n"
+            "core_query(v, vs, ns, nb, pos, q, 0, 1.0, 0, 1, 1.0, 0, 0., 0., 0., -1, -1, 1e-10)\n"
+            "print(time.perf_counter() - t)\n")
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
@@ -188,8 +230,10 @@ def main(argv=None):
     rows = []
     for a in range(3):
         for b in range(a, 3):
-            for state, target in (("separated", SEP), ("penetrating", -OVERLAP)):
-                size, shape, pos, quat, pos2, quat2, L = _configs(tab, run, a, b, args.configs, target, rng)
+            for state, target, placement in (("separated", SEP, "approach"), ("penetrating", -OVERLAP, "approach"),
+                                             ("penetrating_vertex_contact", -OVERLAP, "normal")):
+                size, shape, pos, quat, pos2, quat2, L = _configs(tab, run, a, b, args.configs, target, rng,
+                                                                  placement)
                 m = args.configs
                 # this step's answer (the warm start for the next one)
                 g = np.zeros((m, 6))
@@ -207,6 +251,7 @@ def main(argv=None):
                 rows.append({
                     "pair": f"{SHAPES[a][0]}({SHAPES[a][1]})-{SHAPES[b][0]}({SHAPES[b][1]})",
                     "state": state,
+                    "placement": placement,
                     "configs": m,
                     "dist_over_size_median": float(np.median(d_cold / L)),
                     "us_per_query_cold": round(us_cold, 3),
@@ -239,6 +284,8 @@ def main(argv=None):
             "separated_warm": mean("separated", "us_per_query_warm"),
             "penetrating_cold": mean("penetrating", "us_per_query_cold"),
             "penetrating_warm": mean("penetrating", "us_per_query_warm"),
+            "penetrating_vertex_contact_cold": mean("penetrating_vertex_contact", "us_per_query_cold"),
+            "penetrating_vertex_contact_warm": mean("penetrating_vertex_contact", "us_per_query_warm"),
         },
         "rows": rows,
     }

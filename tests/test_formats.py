@@ -34,7 +34,7 @@ def sample(tmp_path_factory):
 
 @pytest.mark.parametrize("units", ["m", "mm"])
 @pytest.mark.parametrize("axis", ["z", "y"])
-@pytest.mark.parametrize("fmt", formats.FORMATS)
+@pytest.mark.parametrize("fmt", formats.SPHERE_FORMATS)
 def test_export_then_import_gives_back_the_same_doubles(sample, tmp_path, fmt, units, axis):
     f, back = tmp_path / f"p.{fmt}", tmp_path / "back.npz"
     experiments.export_packing(sample, fmt, f, units, axis)

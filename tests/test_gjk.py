@@ -3,7 +3,7 @@
 Tolerances (L = min(s_i, s_j), the smaller body's scale; templates are about unit size):
 
 * distance / depth within 1e-6·L of the oracle (the brief's figure; both codes converge far tighter, the
-  observed error is ~1e-15·L: the figure leaves room for coal's own convergence, set to 1e-12);
+  observed error is ~1e-15·L: the figure leaves room for coal's own convergence, set to 1e-12 absolute);
 * normals within 1e-3 rad where the normal is unique. Separated cores: the closest point of D = B − A to
   the origin is unique, so the normal always is and is always checked. Penetrating cores: the minimum of
   the overlap along u over unit u can be tied between distinct directions (coincident identical shapes,
@@ -19,6 +19,15 @@ Tolerances (L = min(s_i, s_j), the smaller body's scale; templates are about uni
   (a few hundred ulps of the coordinates, which reach 20·L in the sizes class).
 
 The oracle works in coordinates relative to body i and divided by L, so its tolerances are size-free.
+
+Cases (576 seeded pairs, each also queried a DEM step later, cold and warm from its answer): separated
+(1e-4…2 L), touching (|d| ≤ 1e-9 L: generic, and exact face–face / edge–edge / vertex–face), overlapping
+(1e-4…0.1 L), deep (centres within 0.2), coincident identical shapes, exact face–face, edge–edge and
+vertex–face constructions at ±δ (the exact distance and normal are known for δ ≥ 0; small-shape depths
+are also checked against brute force), elongated 200-vertex shapes (aspect 4 and 2.3), and sizes from
+1e-3 to 1e3 at positions ~10 sizes from the origin. Plus hand-made cube cases (coplanar triangles, exact
+support ties, collinear / coplanar GJK simplices, the origin on a face of D), support() against the
+brute-force argmax, the iteration caps, bad inputs, and the no-allocation property of the separated path.
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ from collections import namedtuple
 
 import numpy as np
 import pytest
+from numba import njit
 from scipy.spatial.transform import Rotation
 
 from grainlab.shapes.gjk import EPA_MAX_ITER, GJK_MAX_ITER, core_query, core_query_capped, support
@@ -137,6 +147,15 @@ def _coal_convex(v, t):
     return coal.Convex(pv, tv)
 
 
+def _tight(req):
+    """coal's GJK with the absolute duality-gap criterion at 1e-12 (in units of L): with its default
+    (relative) criterion at tolerances below 1e-10, coal's GJK reports d = 0 for some separated pairs."""
+    req.gjk_convergence_criterion = coal.GJKConvergenceCriterion.DualityGap
+    req.gjk_convergence_criterion_type = coal.GJKConvergenceCriterionType.Absolute
+    req.gjk_tolerance = req.epa_tolerance = 1e-12
+    req.gjk_max_iterations = req.epa_max_iterations = 10000
+
+
 def _oracle(tab, c):
     """coal's signed distance, normal (i → j) and witness points, computed relative to x_i in units of L."""
     L = min(c.sa, c.sb)
@@ -149,16 +168,14 @@ def _oracle(tab, c):
     TB = coal.Transform3s(rot(c.qb), (np.asarray(c.xb) - np.asarray(c.xa)) / L)
     # coal.distance with signed distance (GJK, then EPA when the cores overlap) ...
     req = coal.DistanceRequest()
-    req.gjk_tolerance = req.epa_tolerance = 1e-12  # (at 1e-13 coal's GJK breaks down on some pairs: d = 0)
-    req.gjk_max_iterations = req.epa_max_iterations = 10000
+    _tight(req)
     req.enable_signed_distance = True
     res = coal.DistanceResult()
     d = coal.distance(A, TA, B, TB, req, res)
     n, pa, pb = np.array(res.normal), res.getNearestPoint1(), res.getNearestPoint2()
     if d < 0:  # ... and, for overlapping cores, coal.collide's contact (EPA), which must agree
         creq = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, 1)
-        creq.gjk_tolerance = creq.epa_tolerance = 1e-12
-        creq.gjk_max_iterations = creq.epa_max_iterations = 10000
+        _tight(creq)
         cres = coal.CollisionResult()
         assert coal.collide(A, TA, B, TB, creq, cres)
         ct = cres.getContact(0)
@@ -345,7 +362,8 @@ def _check(tab, c, r, ref, where=""):
     status, dist, n, pa, pb = r[0], r[1], np.array(r[2:5]), np.array(r[5:8]), np.array(r[8:11])
     L = min(c.sa, c.sb)
     dref, nref = ref[0], ref[1]
-    msg = f"{where}{c.cls} {c.ki}-{c.kj} s={c.sa:.3g}: status {status} dist {dist / L:.17g}·L, oracle {dref / L:.17g}·L"
+    msg = (f"{where}{c.cls} {c.ki}-{c.kj} s={c.sa:.3g}: status {status} dist {dist / L:.17g}·L, "
+           f"oracle {dref / L:.17g}·L")
     assert status >= 0, msg
     assert abs(np.linalg.norm(n) - 1.0) < 1e-12, msg
     assert abs(dist - dref) <= DIST_TOL * L, msg
@@ -426,8 +444,7 @@ def test_against_oracle_cold_and_warm(table, cls):
         it_warm += warm[13]
     if cls not in TIES_ALLOWED:
         assert ties == 0
-    if cls != "coincident":
-        assert it_warm < it_cold, (it_warm, it_cold)
+    assert it_warm < it_cold, (it_warm, it_cold)  # supports + EPA steps: the warm start saves work
 
 
 def test_case_count(table):
@@ -521,3 +538,74 @@ def test_iteration_caps_give_negative_status(table):
         assert r[0] < 0
         assert np.all(np.isfinite(r[1:11]))
         assert abs(np.linalg.norm(r[2:5]) - 1.0) < 1e-9  # a usable (if rough) estimate
+
+
+# -- robustness of the inputs; memory ---------------------------------------------------------------------------
+
+def test_bad_hints_and_guesses_are_ignored(table):
+    """Hints from another template (or −1) and a non-finite or zero guess give the cold answer; a non-finite
+    position gives a negative status."""
+    rng = np.random.default_rng(8)
+    for target in (0.05, -0.02):
+        c = _generic(table, rng, "separated", [MEDIUM, ELONG], target)
+        ref = _query(table, c)
+        v0 = int(table.vstart[CUBE])
+        for g, ha, hb in (((0.0, 0.0, 0.0), v0, v0), ((np.nan, 0.0, 1.0), -1, -1), ((np.inf, 0.0, 0.0), 10 ** 6, -7),
+                          ((0.0, 0.0, 1e-300), -1, -1)):
+            r = _query(table, c, g=g, ha=ha, hb=hb)
+            assert r[0] >= 0 and abs(r[1] - ref[1]) <= DIST_TOL * min(c.sa, c.sb)
+            assert _angle(np.array(r[2:5]), np.array(ref[2:5])) <= ANG_TOL
+    # non-finite positions: a failure status, never a number that looks right
+    c = _generic(table, rng, "separated", [MEDIUM], 0.05)
+    for bad in (np.nan, np.inf):
+        r = _query(table, c._replace(xb=c.xb + np.array([bad, 0.0, 0.0])))
+        assert r[0] < 0
+
+
+@njit(cache=True)
+def _loop(verts, vstart, nstart, nbr, pos, quat, size, shape, warm):
+    """core_query on configurations c = (bodies 2c, 2c + 1), cold then (warm) from its own answer."""
+    s = 0.0
+    for c in range(pos.shape[0] // 2):
+        i, j = 2 * c, 2 * c + 1
+        r = core_query(verts, vstart, nstart, nbr, pos, quat, i, size[i], shape[i], j, size[j], shape[j],
+                       0.0, 0.0, 0.0, -1, -1, TOL * min(size[i], size[j]))
+        s += r[1]
+        if warm:
+            r = core_query(verts, vstart, nstart, nbr, pos, quat, i, size[i], shape[i], j, size[j], shape[j],
+                           r[2], r[3], r[4], r[11], r[12], TOL * min(size[i], size[j]))
+            s += r[1]
+    return s
+
+
+def test_separated_queries_allocate_nothing(table):
+    """The separated path (cold and warm) makes no heap allocation; a penetrating query makes EPA's two.
+    Counted by Numba's allocation statistics around a compiled loop (its arguments cost a fixed few)."""
+    nrt = pytest.importorskip("numba.core.runtime._nrt_python")
+    from numba.core.runtime import rtsys
+
+    rng = np.random.default_rng(4)
+
+    def arrays(cases):
+        pos = np.array([x for c in cases for x in (c.xa, c.xb)], float)
+        quat = np.array([x for c in cases for x in (c.qa, c.qb)], float)
+        size = np.array([x for c in cases for x in (c.sa, c.sb)], float)
+        shape = np.array([x for c in cases for x in (c.ki, c.kj)], np.int64)
+        return pos, quat, size, shape
+
+    sep = [_generic(table, rng, "separated", [SMALL, MEDIUM, ELONG, CUBE], 10 ** rng.uniform(-3, 0))
+           for _ in range(20)]
+    over = [_generic(table, rng, "overlapping", [MEDIUM, ELONG], -0.01) for _ in range(5)]
+    counts = {}
+    for name, cases in (("sep1", sep[:1]), ("sep", sep), ("over1", over[:1]), ("over", over)):
+        args = arrays(cases)
+        _loop(table.verts, table.vstart, table.nstart, table.nbr, *args, False)  # compiled before counting
+        nrt.memsys_enable_stats()
+        try:
+            a0 = rtsys.get_allocation_stats().alloc
+            _loop(table.verts, table.vstart, table.nstart, table.nbr, *args, name.startswith("sep"))
+            counts[name] = rtsys.get_allocation_stats().alloc - a0
+        finally:
+            nrt.memsys_disable_stats()
+    assert counts["sep"] == counts["sep1"], counts  # 40 more separated queries: not one allocation more
+    assert counts["over"] - counts["over1"] == 2 * (len(over) - 1), counts  # EPA: two buffers per query

@@ -1,8 +1,11 @@
-"""Engine benchmark: a dense, confined, polydisperse sphere packing stepped with rolling resistance on.
+"""Engine benchmark: a dense, confined, polydisperse packing stepped between fixed walls.
 
-The packing (size ratio 1.7, isotropic compaction to 400 kPa with μ = 0.1, porosity ≈ 0.40) is built
-once per N and seed and cached as NPZ; the timed run then uses the paper's law (Table 3: Emod 450 MPa,
-Kn/Ks 3, μ 0.6, μr 0.38) between fixed walls. One JSON line per N is printed.
+Spheres: size ratio 1.7, isotropic compaction to 400 kPa with μ = 0.1 (porosity ≈ 0.40), then the
+paper's law (Table 3: Emod 450 MPa, Kn/Ks 3, μ 0.6, μr 0.38). Polyhedra (``shape="polyhedron"``): the
+three Toyoura shapes of Group 1 in equal numbers, volume-equivalent sizes uniform over a ratio of 1.7,
+random orientations, the same compaction, then Set 1's law (Table 5: Emod 300 MPa, Kn/Ks 2, μ 0.8). A
+polyhedron run also times the sphere packing of the same N in the same process and reports the ratio.
+Packings are built once per shape, N and seed and cached as NPZ. One JSON line per N is printed.
 """
 
 from __future__ import annotations
@@ -21,43 +24,67 @@ from . import packing
 from .law import ContactLaw
 from .measure import active_pairs, active_wall_contacts, box_volume, porosity
 from .simulation import Simulation
-from .state import spheres
+from .state import polyhedra, spheres
 from .walls import box, box_corners
 
 PAPER_LAW = ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
 PREP_LAW = ContactLaw(emod=450e6, kn_ks=3.0, mu=0.1, mu_r=0.0)
+POLY_LAW = ContactLaw(emod=300e6, kn_ks=2.0, mu=0.8, mu_r=0.0)  # Table 5, Set 1
+POLY_PREP_LAW = ContactLaw(emod=300e6, kn_ks=2.0, mu=0.1, mu_r=0.0)
 SIZES = (1000, 7500, 30000, 100000)
+SHAPES = ("sphere", "polyhedron")
+
+
+def _toyoura_table():
+    from .shapes import toyoura
+    from .shapes.table import ShapeTable
+
+    return ShapeTable.of(toyoura.group(1))
 
 
 def cache_dir() -> Path:
     return Path(os.environ.get("GRAINLAB_CACHE", Path.home() / ".cache" / "grainlab")) / "bench"
 
 
-def bench_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3):
-    """(pos [n, 3], radius [n], lo [3], hi [3]) of the benchmark packing, built or read from the cache."""
-    path = cache_dir() / f"packing-n{n}-seed{seed}.npz"
+def bench_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3, shape: str = "sphere"):
+    """(pos [n, 3], radius [n], lo [3], hi [3], extra) of the benchmark packing, built or read from the
+    cache; ``extra`` holds the polyhedra's size, shape and quat (empty for spheres). ``radius`` is the
+    sphere radius, or the polyhedron's volume-equivalent radius."""
+    poly = shape == "polyhedron"
+    path = cache_dir() / (f"packing-poly-n{n}-seed{seed}.npz" if poly else f"packing-n{n}-seed{seed}.npz")
+    keys = ("shape", "quat") if poly else ()
     if path.exists():
         try:
             with np.load(path, allow_pickle=False) as z:
-                out = z["pos"], z["radius"], z["lo"], z["hi"]
+                out = z["pos"], z["radius"], z["lo"], z["hi"], {k: z[k] for k in keys}
             if out[0].shape == (n, 3) and out[1].shape == (n,):
                 return out
         except (OSError, ValueError, KeyError, EOFError) as e:  # unreadable cache: rebuild it
             sys.stderr.write(f"grainlab: rebuilding unreadable cached packing {path}: {e}\n")
     rng = np.random.default_rng(seed)
     radius = packing.uniform_radii(n, r_min, 1.7, rng)
-    parts, lo, hi = packing.lattice_cloud(radius, rng=rng)
-    sim = packing.compact(parts, lo, hi, PREP_LAW, p0, unbalanced_tol=0.1, stress_tol=0.02, progress=None)
+    grains = radius
+    if poly:
+        table = _toyoura_table()
+        grains = packing.Grains(radius, rng.permutation(np.arange(n) % table.n).astype(np.int32), table)
+    parts, lo, hi = packing.lattice_cloud(grains, rng=rng)
+    sim = packing.compact(parts, lo, hi, POLY_PREP_LAW if poly else PREP_LAW, p0, unbalanced_tol=0.1,
+                          stress_tol=0.02, progress=None, shapes=packing.table_of(grains))
     lo, hi = box_corners(sim.walls)
+    extra = {"shape": parts.shape, "quat": parts.quat} if poly else {}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, pos=parts.pos, radius=parts.radius, lo=lo, hi=hi)
+    np.savez(tmp, pos=parts.pos, radius=parts.size, lo=lo, hi=hi, **extra)
     os.replace(tmp, path)
-    return parts.pos.copy(), parts.radius.copy(), lo, hi
+    return parts.pos.copy(), parts.size.copy(), lo, hi, extra
 
 
-def bench_simulation(n: int, seed: int = 1) -> Simulation:
-    pos, radius, lo, hi = bench_packing(n, seed)
+def bench_simulation(n: int, seed: int = 1, shape: str = "sphere") -> Simulation:
+    pos, radius, lo, hi, extra = bench_packing(n, seed, shape=shape)
+    if shape == "polyhedron":
+        table = _toyoura_table()
+        parts = polyhedra(pos, radius, extra["shape"], table, quat=extra["quat"])
+        return Simulation(parts, box(lo, hi, mu=POLY_LAW.mu, mu_r=0.0), POLY_LAW, shapes=table)
     return Simulation(spheres(pos, radius), box(lo, hi, mu=PAPER_LAW.mu, mu_r=PAPER_LAW.mu_r), PAPER_LAW)
 
 
@@ -66,13 +93,13 @@ def current_rss_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def run_one(n: int, steps: int, seed: int = 1) -> dict:
+def run_one(n: int, steps: int, seed: int = 1, shape: str = "sphere") -> dict:
     t0 = time.perf_counter()
-    bench_packing(n, seed)  # build or load the cached packing before the memory baseline
+    bench_packing(n, seed, shape=shape)  # build or load the cached packing before the memory baseline
     packing_s = time.perf_counter() - t0
     base_rss = current_rss_mb()
     t0 = time.perf_counter()
-    sim = bench_simulation(n, seed)
+    sim = bench_simulation(n, seed, shape)
     setup_s = time.perf_counter() - t0
     sim.run(20)  # warm-up
     contacts = []
@@ -90,6 +117,7 @@ def run_one(n: int, steps: int, seed: int = 1) -> dict:
     c_mean = float(np.mean(contacts))
     return {
         "n": n,
+        "shape": shape,
         "threads": numba.get_num_threads(),
         "steps": steps,
         "contacts_mean": c_mean,
@@ -106,29 +134,44 @@ def run_one(n: int, steps: int, seed: int = 1) -> dict:
         "rebuilds": sim.rebuilds - rebuilds,
         "porosity": porosity(sim.particles, box_volume(sim.walls)),
         "dt": sim.dt,
+        "narrow_phase_failures": sim.narrow_failures,
     }
 
 
-def compile_kernels() -> float:
-    """Seconds to JIT-compile (or load from Numba's cache) every kernel of a step, on two spheres."""
+def compile_kernels(shape: str = "sphere") -> float:
+    """Seconds to JIT-compile (or load from Numba's cache) every kernel of a step, on two bodies."""
     t0 = time.perf_counter()
-    sim = Simulation(spheres([[0.0, 0.0, 1.5e-3], [0.0, 0.0, 3.45e-3]], [1e-3, 1e-3]),
-                     box([-1e-2] * 3, [1e-2] * 3), PAPER_LAW)
+    pos, r = [[0.0, 0.0, 3e-3], [0.0, 0.0, 6.5e-3]], [1e-3, 1e-3]
+    if shape == "polyhedron":
+        table = _toyoura_table()
+        sim = Simulation(polyhedra(pos, r, [0, 1], table), box([-1e-2] * 3, [1e-2] * 3), POLY_LAW, shapes=table)
+    else:
+        sim = Simulation(spheres(pos, r), box([-1e-2] * 3, [1e-2] * 3), PAPER_LAW)
     sim.run(2)
     active_pairs(sim)
     return time.perf_counter() - t0
 
 
-def main(sizes, steps: int, threads: int | None, seed: int, export: str | None = None) -> list[dict]:
+def main(sizes, steps: int, threads: int | None, seed: int, export: str | None = None,
+         shape: str = "sphere") -> list[dict]:
+    if shape not in SHAPES:
+        raise ValueError(f"--shape = {shape!r}: must be one of {', '.join(SHAPES)}")
     if threads is not None:
         numba.set_num_threads(threads)
-    compile_s = compile_kernels()
+    compile_s = compile_kernels(shape)
+    sphere_compile_s = compile_kernels() if shape == "polyhedron" else None
     out = []
     for n in sizes:
         if export:
             export_case(n, seed, Path(export) / f"n{n}", steps)
-        res = run_one(n, steps, seed)
+        res = run_one(n, steps, seed, shape)
         res["compile_s"] = compile_s
+        if shape == "polyhedron":  # the sphere model at the same N, in the same run
+            ref = run_one(n, steps, seed)
+            res["sphere_seconds_per_step"] = ref["seconds_per_step"]
+            res["sphere_porosity"] = ref["porosity"]
+            res["sphere_compile_s"] = sphere_compile_s
+            res["polyhedron_over_sphere"] = res["seconds_per_step"] / ref["seconds_per_step"]
         print(json.dumps(res), flush=True)
         out.append(res)
     return out
@@ -136,7 +179,7 @@ def main(sizes, steps: int, threads: int | None, seed: int, export: str | None =
 
 def export_case(n: int, seed: int, folder: Path, steps: int) -> None:
     """Write the packing and the law for a peer code (benchmarks/peers/): packing.csv and case.json."""
-    sim = bench_simulation(n, seed)  # not stepped: positions as stored; its dt is the case's
+    sim = bench_simulation(n, seed)  # not stepped: positions as stored; its dt is the case's (spheres)
     p, w = sim.particles, sim.walls
     lo, hi = (w.point[idx, [0, 1, 2]] for idx in w.box_index())
     folder.mkdir(parents=True, exist_ok=True)

@@ -85,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--steps", type=_positive_int("--steps"), default=1000, help="timed steps per N (default 1000)")
     b.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
     b.add_argument("--seed", type=int, default=1, help="packing seed (default 1)")
+    b.add_argument("--shape", default="sphere", choices=("sphere", "polyhedron"),
+                   help="sphere packings, or the Toyoura polyhedra (then also timed against spheres of the same N)")
     b.add_argument("--export", metavar="DIR", default=None,
                    help="also write each packing and its law for the peer codes (benchmarks/peers/)")
     pr = sub.add_parser("prepare", help="prepare a sample by isotropic compaction to a target porosity at p0")
@@ -254,7 +256,7 @@ def main(argv=None) -> int:
             from . import bench
 
             _set_threads(args.threads)
-            bench.main(args.n or bench.SIZES, args.steps, args.threads, args.seed, args.export)
+            bench.main(args.n or bench.SIZES, args.steps, args.threads, args.seed, args.export, args.shape)
         elif args.command in ("prepare", "triaxial"):
             return _experiment(args)
         elif args.command == "resume":

@@ -9,7 +9,7 @@ first body (N) and ``c`` [m, 3] contact point (m).
 Polyhedron lists also carry the narrow phase's warm start, by key like the history: ``nrm`` [m, 3] the
 last normal, ``hint`` [m, 2] the last support vertices (global rows of the shape table), ``gap`` [m] a
 lower bound of the rounded bodies' separation (m; 0 in contact and after a rebuild), and output ``ov`` [m]
-the overlap of the last step (m, < 0 apart); wall rows: ``whint`` [mw] and ``wov`` [mw]. Sphere lists
+the overlap of the last step (m, < 0 apart) and ``cn`` [m, 3] its contact normal; wall rows: ``whint`` [mw] and ``wov`` [mw]. Sphere lists
 keep these at zero length.
 
 ``adj_start`` [n+1] / ``adj`` [2m] list, for each body, the pair rows it belongs to: entry e ≥ 0 means
@@ -55,6 +55,7 @@ class ContactStore:
     hint: np.ndarray = None
     gap: np.ndarray = None
     ov: np.ndarray = None
+    cn: np.ndarray = None
     whint: np.ndarray = None
     wov: np.ndarray = None
 
@@ -64,7 +65,8 @@ class ContactStore:
         z = np.zeros(n + 1, np.int64)
         return cls(e, e, _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), z, np.empty(0, np.int32),
                    e, e, _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), np.zeros(0), z.copy(), cached,
-                   _zeros3(0), np.zeros((0, 2), np.int32), np.zeros(0), np.zeros(0), e.copy(), np.zeros(0))
+                   _zeros3(0), np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), _zeros3(0), np.zeros(0, np.int64),
+                   np.zeros(0))
 
     @property
     def n_pairs(self) -> int:
@@ -86,9 +88,10 @@ class ContactStore:
         if self.cached:
             fs, mom, self.nrm, self.hint = _carry(
                 self.pi, self.pj, [self.fs, self.mom, self.nrm, self.hint],
-                [_zeros3(m), _zeros3(m), _zeros3(m), np.full((m, 2), -1, np.int32)], pi, pj, n)
+                [_zeros3(m), _zeros3(m), _zeros3(m), np.full((m, 2), -1, np.int64)], pi, pj, n)
             self.gap = np.zeros(m)  # bodies may have been resized since (growth compaction): query afresh
             self.ov = np.zeros(m)
+            self.cn = _zeros3(m)
         else:
             fs, mom = _carry(self.pi, self.pj, [self.fs, self.mom], [_zeros3(m), _zeros3(m)], pi, pj, n)
         self.pi, self.pj, self.fs, self.mom = pi, pj, fs, mom
@@ -106,7 +109,7 @@ class ContactStore:
         m = wp.shape[0]
         if self.cached:
             self.wfs, self.wmom, self.whint = _carry(self.wp, self.ww, [self.wfs, self.wmom, self.whint],
-                                                     [_zeros3(m), _zeros3(m), np.full(m, -1, np.int32)], wp, ww, nw)
+                                                     [_zeros3(m), _zeros3(m), np.full(m, -1, np.int64)], wp, ww, nw)
             self.wov = np.zeros(m)
         else:
             self.wfs, self.wmom = _carry(self.wp, self.ww, [self.wfs, self.wmom], [_zeros3(m), _zeros3(m)], wp, ww, nw)

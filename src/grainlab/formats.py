@@ -7,6 +7,7 @@
 | `liggghts-data` | LIGGGHTS/LAMMPS data file, ``atom_style granular`` (sphere): id type diameter density x y z |
 | `liggghts-dump` | LIGGGHTS/LAMMPS dump (``dump custom``): ``ITEM: ATOMS`` with x y z and radius or diameter; the last frame |
 | `vtk`           | legacy VTK (ASCII or binary) POLYDATA or UNSTRUCTURED_GRID with point data ``radius`` (or ``diameter``); ``.vtu`` through meshio |
+| `polyhedra`     | grainlab's exchange file of rounded convex polyhedra: one self-contained JSON file, shapes and bodies (below) |
 
 A :class:`Packing` keeps, for each body, the line of the file it came from, so that every error names
 the file, the row and the problem. Units: a file's lengths are in ``units`` (m, cm, mm or µm); the
@@ -14,11 +15,43 @@ conversion shifts the decimal point of the numbers as written (exact decimal ari
 are written as the shortest decimal that reads back to the same double (``repr``). So a text round
 trip, export then import, gives back the same doubles in any unit (VTK is written binary in metres
 and ASCII in other units for that reason).
+
+Polyhedral packings (format ``polyhedra``, version 1): one UTF-8 JSON object, read into :class:`Polyhedra`::
+
+    {
+      "format": "grainlab-polyhedra",      # tag, exactly this string
+      "version": 1,                        # integer; this grainlab reads version 1
+      "units": "m",                        # unit of every length below: m, cm, mm or um
+      "box": {"lo": [x, y, z], "hi": [x, y, z]},          # the walls' box, lo < hi on each axis
+      "shapes": [{...}, ...],              # templates: shape documents as grainlab shape files hold them
+                                           #   (grainlab.shapes.shapefile: tag, vertices, triangles,
+                                           #   rounding, descriptors, sha256), referenced by index from 0
+      "bodies": {
+        "columns": ["id", "shape", "size", "x", "y", "z", "qw", "qx", "qy", "qz", "density"],
+        "rows": [[1, 0, 0.0005, 0.0015, ...], ...]
+      }
+    }
+
+Each body row: ``id`` an integer (distinct; bodies are read in id order), ``shape`` the index of its
+template in ``shapes``, ``size`` its volume-equivalent radius (a length, > 0), ``x y z`` the centroid
+(lengths, inside the box), ``qw qx qy qz`` the orientation (w first, body → world: the template's
+principal frame to the file's axes; non-zero, normalised on read unless already unit to 1e-12) and
+``density`` kg/m³ (> 0, whatever ``units`` says). Body k's core vertices are ``x + size·Q(q)·v`` for
+the template's vertices ``v`` (unit volume-equivalent radius, centroid at the origin, principal frame),
+its rounding ``size·rounding``. Lengths are written as in the other formats (shortest round-trip
+decimal of the unit), the template numbers as Python's float repr, so a round trip gives back the same
+doubles. Reading checks everything and raises :class:`FormatError` naming the file and the entry
+(``shapes[k]``, ``bodies.rows[k]``): the tag and version, each shape (checksum, types, re-derived
+through :func:`grainlab.shapes.polyhedron.polyhedron`, descriptors, a closed outward hull mesh and a
+normalised template), each body row (11 columns, integers where due, finite numbers, size > 0, shape
+in range, non-zero quaternion, density > 0), box lo < hi and every centre inside the box.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
+import json
 import math
 import re
 from dataclasses import dataclass
@@ -29,7 +62,8 @@ import numpy as np
 
 from .results import write_atomic
 
-FORMATS = ("table", "yade", "liggghts-data", "liggghts-dump", "vtk")
+SPHERE_FORMATS = ("table", "yade", "liggghts-data", "liggghts-dump", "vtk")
+FORMATS = SPHERE_FORMATS + ("polyhedra",)  # polyhedra: rounded convex polyhedra, shapes included
 UNITS = {"m": Decimal(1), "cm": Decimal("0.01"), "mm": Decimal("0.001"), "um": Decimal("0.000001")}  # m per unit
 
 
@@ -491,7 +525,13 @@ def _rows(a: np.ndarray) -> str:
 
 def write_packing(path, fmt: str, p: Packing, scale: Decimal = UNITS["m"]) -> None:
     """Write ``p`` (SI) in format ``fmt``, lengths in the unit ``scale`` (m per unit); the box and the
-    density go where the format has a place for them."""
+    density go where the format has a place for them. Format ``polyhedra`` takes :class:`Polyhedra`."""
+    if fmt == "polyhedra" or isinstance(p, Polyhedra):
+        if not (fmt == "polyhedra" and isinstance(p, Polyhedra)):
+            raise ValueError(f"--format = {fmt!r}: polyhedra are written in format 'polyhedra' only, and only "
+                             "polyhedra are")
+        write_polyhedra(path, p, scale)
+        return
     n = p.n
     lo, hi = p.box if p.box is not None else (np.min(p.pos - p.radius[:, None], axis=0),
                                                np.max(p.pos + p.radius[:, None], axis=0))
@@ -573,6 +613,8 @@ def to_grainlab(p: Packing, axis: str = "z") -> Packing:
     """Turn the axial direction ``axis`` of a file into grainlab's z, by the cyclic permutation of the
     axes (a rotation) that takes it there."""
     perm = {"x": [1, 2, 0], "y": [2, 0, 1], "z": [0, 1, 2]}[axis]
+    if isinstance(p, Polyhedra):  # the same rotation turns the orientations: q ← q_axis ⊗ q
+        return _permuted(p, perm, _AXIS_QUAT[axis])
     box = None if p.box is None else (p.box[0][perm], p.box[1][perm])
     return Packing(p.pos[:, perm], p.radius, p.density, box, p.rows)
 
@@ -580,6 +622,9 @@ def to_grainlab(p: Packing, axis: str = "z") -> Packing:
 def from_grainlab(p: Packing, axis: str = "z") -> Packing:
     """The inverse of :func:`to_grainlab`."""
     inv = {"x": [2, 0, 1], "y": [1, 2, 0], "z": [0, 1, 2]}[axis]
+    if isinstance(p, Polyhedra):
+        q = _AXIS_QUAT[axis]
+        return _permuted(p, inv, None if q is None else q * np.array([1.0, -1.0, -1.0, -1.0]))
     box = None if p.box is None else (p.box[0][inv], p.box[1][inv])
     return Packing(p.pos[:, inv], p.radius, p.density, box, p.rows)
 
@@ -650,3 +695,366 @@ def vtk_polyhedra(points: np.ndarray, body_of_point: np.ndarray, tris: np.ndarra
         buf.write(np.ascontiguousarray(values, dtype=dtype).tobytes())
         buf.write(b"\n")
     return buf.getvalue()
+
+
+# -- polyhedral packings (format "polyhedra") ------------------------------------------------------------
+POLYHEDRA_FORMAT = "grainlab-polyhedra"
+POLYHEDRA_VERSION = 1
+BODY_COLUMNS = ("id", "shape", "size", "x", "y", "z", "qw", "qx", "qy", "qz", "density")
+TEMPLATE_RTOL = 1e-9  # a template's volume, centroid and inertia off-diagonals against the normalised ones
+
+
+@dataclass
+class Polyhedra:
+    """Rounded convex polyhedra: centroids ``pos`` [n, 3] m, volume-equivalent radii ``size`` [n] m,
+    orientations ``quat`` [n, 4] (w, x, y, z; body → world), template indices ``shape`` [n] into
+    ``shapes`` (:class:`grainlab.shapes.polyhedron.Polyhedron`, unit scale, principal frame), ``density``
+    [n] kg/m³, ``box`` (lo [3], hi [3]) m; ``rows`` [n]: index of each body in the file's ``bodies.rows``."""
+
+    pos: np.ndarray
+    size: np.ndarray
+    quat: np.ndarray
+    shape: np.ndarray
+    density: np.ndarray
+    shapes: list
+    box: tuple
+    rows: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return self.size.shape[0]
+
+
+# q of the rotation that makes the file's axial direction z (see to_grainlab): a cyclic permutation of the
+# axes is the rotation by ∓120° about (1, 1, 1); None for the identity
+_AXIS_QUAT = {"x": np.array([0.5, -0.5, -0.5, -0.5]), "y": np.array([0.5, 0.5, 0.5, 0.5]), "z": None}
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products a ⊗ b of quaternions (w, x, y, z), broadcast over leading axes."""
+    a0, a1, a2, a3 = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    b0, b1, b2, b3 = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack([a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+                     a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0], axis=-1)
+
+
+def _permuted(p: Polyhedra, perm, q) -> Polyhedra:
+    """``p`` with its axes permuted by ``perm`` (a rotation whose quaternion is ``q``)."""
+    quat = p.quat if q is None else quat_multiply(q, p.quat)
+    return dataclasses.replace(p, pos=p.pos[:, perm], quat=quat, box=(p.box[0][perm], p.box[1][perm]))
+
+
+def _at(path, where, problem) -> FormatError:
+    return FormatError(f"{str(path)!r}: {where}: {problem}" if where else f"{str(path)!r}: {problem}")
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, Decimal)) and not isinstance(x, bool)
+
+
+def _plain_floats(x):
+    """A parsed JSON value with its Decimals (JSON numbers with a fraction or exponent) made floats."""
+    if isinstance(x, dict):
+        return {k: _plain_floats(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_plain_floats(v) for v in x]
+    return float(x) if isinstance(x, Decimal) else x
+
+
+def _reject_constant(name):
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _template(path, k: int, doc):
+    """Shape ``k`` of a polyhedra file: checked as :func:`grainlab.shapes.shapefile.load` checks a shape
+    file, re-derived through :func:`grainlab.shapes.polyhedron.polyhedron`, and required to be a closed
+    outward hull mesh of a normalised template; returned with the vertices and triangles as stored."""
+    from .shapes import shapefile
+    from .shapes.polyhedron import mass_properties, polyhedron
+
+    where = f"shapes[{k}]"
+    if not isinstance(doc, dict):
+        raise _at(path, where, f"a JSON {type(doc).__name__}: must be a shape document (a JSON object, as in a "
+                               "grainlab shape file)")
+    if doc.get("format") != shapefile.FORMAT:
+        raise _at(path, where, f"format = {doc.get('format')!r}: not a grainlab shape (expected {shapefile.FORMAT!r})")
+    version = doc.get("version")
+    if not (isinstance(version, int) and not isinstance(version, bool)) or version != shapefile.VERSION:
+        raise _at(path, where, f"version = {version!r}: unsupported (this grainlab reads version {shapefile.VERSION})")
+    missing = [key for key in shapefile.REQUIRED if key not in doc]
+    if missing:
+        raise _at(path, where, f"missing key{'s' if len(missing) > 1 else ''} {', '.join(map(repr, missing))}")
+    sha = doc["sha256"]
+    if not isinstance(sha, str) or shapefile.checksum(doc) != sha.lower():
+        raise _at(path, where, "checksum mismatch: the shape was altered (sha256 over its canonical JSON without "
+                               "'sha256')")
+    name, rounding, verts, tris, desc, meta = (doc[key] for key in ("name", "rounding", "vertices", "triangles",
+                                                                     "descriptors", "meta"))
+    if not isinstance(name, str):
+        raise _at(path, where, f"name = {name!r}: must be a string")
+    if not (isinstance(rounding, (int, float)) and not isinstance(rounding, bool)):
+        raise _at(path, where, f"rounding = {rounding!r}: must be a number in (0, 1)")
+    if not isinstance(desc, dict) or not isinstance(meta, dict):
+        raise _at(path, where, "descriptors and meta: must be JSON objects")
+    if not (isinstance(verts, list) and len(verts) >= 4):
+        raise _at(path, where, "vertices: must be a list of at least 4 [x, y, z] rows")
+    for i, row in enumerate(verts):
+        if not (isinstance(row, list) and len(row) == 3 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in row)):
+            raise _at(path, where, f"vertices[{i}] = {row!r}: must be 3 finite numbers")
+    nv = len(verts)
+    if not (isinstance(tris, list) and len(tris) >= 4):
+        raise _at(path, where, "triangles: must be a list of at least 4 [i, j, k] rows")
+    for i, row in enumerate(tris):
+        if not (isinstance(row, list) and len(row) == 3 and all(
+                isinstance(x, int) and not isinstance(x, bool) and 0 <= x < nv for x in row)):
+            raise _at(path, where, f"triangles[{i}] = {row!r}: must be 3 integer vertex indices in [0, {nv - 1}]")
+    v = np.array(verts, dtype=np.float64)
+    t = np.array(tris, dtype=np.int32)
+    try:
+        fresh = polyhedron(v, rounding, name=name, convex_hull=False, meta=meta)
+    except ValueError as e:
+        raise _at(path, where, str(e)) from None
+    if fresh.verts.shape[0] != nv or fresh.tris.shape[0] != len(tris):
+        raise _at(path, where, f"{nv} vertices and {len(tris)} triangles stored, the convex hull has "
+                               f"{fresh.verts.shape[0]} and {fresh.tris.shape[0]}")
+    for key, value in fresh.descriptors().items():
+        stored = desc.get(key)
+        if isinstance(value, int):
+            ok = isinstance(stored, int) and not isinstance(stored, bool) and stored == value
+        else:
+            ok = (isinstance(stored, (int, float)) and not isinstance(stored, bool)
+                  and abs(stored - value) <= shapefile.DESCRIPTOR_RTOL * max(abs(stored), abs(value)))
+        if not ok:
+            raise _at(path, where, f"descriptors: {key} = {stored!r} stored but {value!r} recomputed (allowed "
+                                   f"relative difference {shapefile.DESCRIPTOR_RTOL:g})")
+    problem = _hull_mesh_problem(v, t)
+    if problem:
+        raise _at(path, where, f"triangles: {problem}")
+    mp = mass_properties(v, t, float(rounding))
+    inertia = mp["inertia"]
+    diag = np.diag(inertia)
+    if not abs(mp["volume"] / fresh.volume - 1.0) <= TEMPLATE_RTOL:
+        problem = f"volume {mp['volume']!r}, 4/3 π = {fresh.volume!r} expected (unit volume-equivalent radius)"
+    elif not np.abs(mp["centroid"]).max() <= TEMPLATE_RTOL:
+        problem = f"centroid {mp['centroid'].tolist()}, the origin expected"
+    elif not (np.abs(inertia - np.diag(diag)).max() <= TEMPLATE_RTOL * diag.max()
+              and np.all(diag[:-1] <= diag[1:] * (1.0 + TEMPLATE_RTOL))):
+        problem = "not in its principal frame (a diagonal inertia with ascending moments I1 ≤ I2 ≤ I3 expected)"
+    else:
+        problem = None
+    if problem:
+        raise _at(path, where, f"not a normalised template: {problem}")
+    v.setflags(write=False)
+    t.setflags(write=False)
+    return dataclasses.replace(fresh, verts=v, tris=t)
+
+
+def _hull_mesh_problem(v: np.ndarray, t: np.ndarray) -> str | None:
+    """Why triangles ``t`` are not a closed, outward counter-clockwise mesh of the convex hull of ``v``."""
+    nv = v.shape[0]
+    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]).astype(np.int64)
+    key, twin = e[:, 0] * nv + e[:, 1], e[:, 1] * nv + e[:, 0]
+    if np.unique(key).size != key.size or not np.isin(twin, key).all():
+        return "not a closed, consistently oriented mesh (every edge must be in two triangles, once each way)"
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    normal = np.cross(b - a, c - a)
+    norm = np.linalg.norm(normal, axis=1)
+    diameter = float(np.ptp(v, axis=0).max())
+    if norm.min() <= 1e-14 * diameter**2:
+        return f"triangle {int(np.argmin(norm))} has no area"
+    height = (v @ normal.T - np.einsum("ij,ij->i", normal, a)[None, :]) / norm[None, :]  # [v, t]
+    worst = int(np.argmax(height.max(axis=0)))
+    if height[:, worst].max() > 1e-9 * diameter:
+        return (f"triangle {worst} is not an outward face of the convex hull (vertices lie beyond its plane; "
+                "faces must be counter-clockwise seen from outside)")
+    return None
+
+
+def read_polyhedra(path, units: str | None = None) -> Polyhedra:
+    """Read and check a polyhedra file (see the module docstring); lengths in metres, grainlab's
+    orientation convention, the file's axes. ``units``: the unit the caller expects, which the file's
+    ``units`` must be (None: any)."""
+    path = Path(path)
+    if not path.is_file():
+        raise _err(path, None, "no such file")
+    try:
+        doc = json.loads(path.read_bytes().decode("utf-8-sig"), parse_float=Decimal, parse_constant=_reject_constant)
+    except json.JSONDecodeError as e:
+        raise _at(path, None, f"truncated or not JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
+    except (UnicodeDecodeError, ValueError, RecursionError) as e:
+        raise _at(path, None, f"truncated or not JSON ({type(e).__name__}: {e})") from None
+    if not isinstance(doc, dict):
+        raise _at(path, None, f"top level is a JSON {type(doc).__name__}: not a grainlab polyhedra file")
+    if doc.get("format") != POLYHEDRA_FORMAT:
+        raise _at(path, "format", f"{_shown(doc.get('format'))}: not a grainlab polyhedra file (expected "
+                                  f"{POLYHEDRA_FORMAT!r})")
+    version = doc.get("version")
+    if not (isinstance(version, int) and not isinstance(version, bool)) or version != POLYHEDRA_VERSION:
+        raise _at(path, "version", f"{_shown(version)}: unsupported (this grainlab reads version {POLYHEDRA_VERSION})")
+    missing = [key for key in ("units", "box", "shapes", "bodies") if key not in doc]
+    if missing:
+        raise _at(path, None, f"missing key{'s' if len(missing) > 1 else ''} {', '.join(map(repr, missing))}")
+    unit = doc["units"]
+    if not isinstance(unit, str) or unit not in UNITS:
+        raise _at(path, "units", f"{_shown(unit)}: must be one of {', '.join(UNITS)}")
+    if units is not None and unit != units:
+        raise _at(path, "units", f"the file's lengths are in {unit}, but --units {units} was given; import it "
+                                 f"with --units {unit}")
+    scale = UNITS[unit]
+
+    def length(where, x, what):
+        if not _is_number(x):
+            raise _at(path, where, f"{what} = {_shown(x)}: must be a number")
+        v = to_metres(str(x), scale)
+        if not math.isfinite(v):
+            raise _at(path, where, f"{what} = {_shown(x)}: must be finite")
+        return v
+
+    box = doc["box"]
+    if not (isinstance(box, dict) and all(isinstance(box.get(b), list) and len(box[b]) == 3 for b in ("lo", "hi"))):
+        raise _at(path, "box", 'must be {"lo": [x, y, z], "hi": [x, y, z]}')
+    lo = np.array([length("box", x, f"lo[{i}]") for i, x in enumerate(box["lo"])])
+    hi = np.array([length("box", x, f"hi[{i}]") for i, x in enumerate(box["hi"])])
+    empty = np.nonzero(~(lo < hi))[0]
+    if empty.size:
+        i = int(empty[0])
+        raise _at(path, "box", f"lo[{i}] = {_shown(box['lo'][i])} is not below hi[{i}] = {_shown(box['hi'][i])} "
+                               f"{unit}: the box is empty")
+
+    shapes = doc["shapes"]
+    if not (isinstance(shapes, list) and shapes):
+        raise _at(path, "shapes", "must be a non-empty list of shape documents")
+    templates = [_template(path, k, _plain_floats(s)) for k, s in enumerate(shapes)]
+
+    bodies = doc["bodies"]
+    if not (isinstance(bodies, dict) and "columns" in bodies and "rows" in bodies):
+        raise _at(path, "bodies", 'must be {"columns": [...], "rows": [[...], ...]}')
+    if bodies["columns"] != list(BODY_COLUMNS):
+        raise _at(path, "bodies.columns", f"{_shown(bodies['columns'])}: must be {list(BODY_COLUMNS)}")
+    rows = bodies["rows"]
+    if not (isinstance(rows, list) and rows):
+        raise _at(path, "bodies.rows", "no bodies (must be a non-empty list of rows)")
+    n = len(rows)
+    ids, shape = np.zeros(n, np.int64), np.zeros(n, np.int32)
+    num = np.zeros((n, 9))  # size x y z qw qx qy qz density
+    for k, row in enumerate(rows):
+        where = f"bodies.rows[{k}]"
+        if not isinstance(row, list) or len(row) != len(BODY_COLUMNS):
+            got = f"{len(row)} columns" if isinstance(row, list) else f"a JSON {type(row).__name__}"
+            raise _at(path, where, f"{got}, {len(BODY_COLUMNS)} needed ({' '.join(BODY_COLUMNS)})")
+        for j, name in ((0, "id"), (1, "shape")):
+            if not (isinstance(row[j], int) and not isinstance(row[j], bool)):
+                raise _at(path, where, f"{name} = {_shown(row[j])}: must be an integer")
+        ids[k] = row[0]
+        if not 0 <= row[1] < len(templates):
+            raise _at(path, where, f"shape = {row[1]}: no such shape (the file has {len(templates)}, indices 0 to "
+                                   f"{len(templates) - 1})")
+        shape[k] = row[1]
+        for j, name in enumerate(BODY_COLUMNS[2:], start=2):
+            if name in ("size", "x", "y", "z"):
+                num[k, j - 2] = length(where, row[j], name)
+            else:
+                if not _is_number(row[j]):
+                    raise _at(path, where, f"{name} = {_shown(row[j])}: must be a number")
+                num[k, j - 2] = float(row[j])
+                if not math.isfinite(num[k, j - 2]):
+                    raise _at(path, where, f"{name} = {_shown(row[j])}: must be finite")
+        if not num[k, 0] > 0:
+            raise _at(path, where, f"size = {_shown(row[2])} {unit}: must be > 0 (the volume-equivalent radius)")
+        if not num[k, 8] > 0:
+            raise _at(path, where, f"density = {_shown(row[10])} kg/m3: must be > 0")
+        if not np.linalg.norm(num[k, 4:8]) > 0.0:  # also a norm that underflows
+            raise _at(path, where, f"quaternion qw qx qy qz = {' '.join(_shown(x) for x in row[6:10])}: an "
+                                   "orientation must be non-zero")
+        out = np.nonzero((num[k, 1:4] < lo) | (num[k, 1:4] > hi))[0]
+        if out.size:
+            i = int(out[0])
+            raise _at(path, where, f"centre {'xyz'[i]} = {_shown(row[3 + i])} {unit} is outside the box "
+                                   f"[{_shown(box['lo'][i])}, {_shown(box['hi'][i])}] {unit}")
+    order = np.argsort(ids, kind="stable")
+    same = np.nonzero(np.diff(ids[order]) == 0)[0]
+    if same.size:
+        k = int(order[same[0] + 1])
+        raise _at(path, f"bodies.rows[{k}]", f"id {int(ids[k])} already used by bodies.rows[{int(order[same[0]])}]")
+    quat = num[:, 4:8]
+    norm = np.linalg.norm(quat, axis=1)
+    off = np.abs(norm - 1.0) > 1e-12  # unit quaternions (written by grainlab) are kept to the bit
+    quat[off] /= norm[off, None]
+    num = num[order]
+    return Polyhedra(pos=num[:, 1:4].copy(), size=num[:, 0].copy(), quat=num[:, 4:8].copy(), shape=shape[order],
+                     density=num[:, 8].copy(), shapes=templates, box=(lo, hi), rows=order)
+
+
+def _shown(x) -> str:
+    """A parsed JSON value as the file wrote it (short)."""
+    text = str(x) if isinstance(x, Decimal) else json.dumps(x, default=str)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def write_polyhedra(path, p: Polyhedra, scale: Decimal = UNITS["m"]) -> None:
+    """Write ``p`` (SI) as a polyhedra file with lengths in the unit ``scale`` (m per unit); one shape and
+    one body per line."""
+    from .shapes import shapefile
+
+    unit = next(name for name, s in UNITS.items() if s == scale)
+    values = [p.pos, p.size, p.quat, p.density, p.box[0], p.box[1]]
+    if not all(np.isfinite(np.asarray(v, dtype=np.float64)).all() for v in values):
+        raise ValueError("polyhedra: non-finite positions, sizes, orientations, densities or box")
+    lo, hi = p.box
+
+    def length(v):  # _text, without exponents for ordinary magnitudes, always a JSON float (-0.0 keeps its sign)
+        text = _text(v, scale)
+        if scale != 1 and -7 < Decimal(text).adjusted() < 16:
+            text = format(Decimal(text), "f")
+        return text if any(c in text for c in ".eE") else text + ".0"
+
+    def lengths(vs):
+        return ", ".join(length(v) for v in vs)
+
+    docs = [json.dumps(shapefile.to_document(s), allow_nan=False) for s in p.shapes]
+    rows = []
+    for k in range(p.n):
+        cells = [str(k + 1), str(int(p.shape[k])), length(p.size[k]), lengths(p.pos[k]),
+                 ", ".join(repr(float(v)) for v in p.quat[k]), repr(float(p.density[k]))]
+        rows.append("      [" + ", ".join(cells) + "]")
+    text = "\n".join([
+        "{", f'  "format": "{POLYHEDRA_FORMAT}",', f'  "version": {POLYHEDRA_VERSION},', f'  "units": "{unit}",',
+        f'  "box": {{"lo": [{lengths(lo)}], "hi": [{lengths(hi)}]}},', '  "shapes": [',
+        ",\n".join("    " + d for d in docs), "  ],", '  "bodies": {',
+        f'    "columns": {json.dumps(list(BODY_COLUMNS))},', '    "rows": [', ",\n".join(rows), "    ]", "  }", "}"]) + "\n"
+    write_atomic(path, text.encode())
+
+
+def check_polyhedra(path, p: Polyhedra, box, overlap_tol: float) -> None:
+    """Every centre inside ``box`` (lo, hi) and every body inside it but for at most ``overlap_tol`` of its
+    size (its rounded core's extent along each axis, from its vertices). Body–body overlaps are not checked."""
+    from .state import rotation_matrices
+
+    lo, hi = box
+    if np.any(~(lo < hi)):
+        raise FormatError(f"{str(path)!r}: box {lo.tolist()} .. {hi.tolist()} m is empty")
+    rows = p.rows if p.rows is not None else np.arange(p.n)
+    out = (p.pos < lo) | (p.pos > hi)
+    if out.any():
+        b, k = np.argwhere(out)[0]
+        raise _at(path, f"bodies.rows[{int(rows[b])}]", f"centre {p.pos[b].tolist()} m is outside the box along "
+                                                        f"{'xyz'[k]} [{float(lo[k])!r}, {float(hi[k])!r}] m "
+                                                        "(grainlab's axes, axial z)")
+    rot = rotation_matrices(p.quat / np.linalg.norm(p.quat, axis=1)[:, None])
+    low, high = np.empty((p.n, 3)), np.empty((p.n, 3))
+    for s, shape in enumerate(p.shapes):
+        sel = np.nonzero(p.shape == s)[0]
+        if sel.size:
+            world = np.einsum("nij,vj->nvi", rot[sel], np.asarray(shape.verts))  # unit scale, world axes
+            low[sel] = world.min(axis=1) - shape.rounding
+            high[sel] = world.max(axis=1) + shape.rounding
+    size = p.size[:, None]
+    out = (p.pos + size * low < lo - overlap_tol * size) | (p.pos + size * high > hi + overlap_tol * size)
+    if out.any():
+        b, k = np.argwhere(out)[0]
+        raise _at(path, f"bodies.rows[{int(rows[b])}]", f"the body at {p.pos[b].tolist()} m (size "
+                                                        f"{float(p.size[b])!r} m) leaves the box along {'xyz'[k]} "
+                                                        f"[{float(lo[k])!r}, {float(hi[k])!r}] m by more than "
+                                                        f"{overlap_tol:g} of its size (grainlab's axes, axial z; "
+                                                        "--overlap-tol)")

@@ -155,14 +155,15 @@ def _motion(vel, omega, radius, i, j, dt):
 
 @njit(cache=True, parallel=True)
 def polyhedron_polyhedron(pos, vel, omega, quat, radius, size, shape, verts, vstart, nstart, nbr, rounding,
-                          pi, pj, fs, mom, f, c, nrm, hint, gap, ov, emod, kn_ks, mu, dt, max_overlap, tol):
+                          pi, pj, fs, mom, f, c, nrm, hint, gap, ov, cn, emod, kn_ks, mu, dt, max_overlap, tol):
     """Rounded polyhedra (first body i, second j): GJK/EPA on the cores, d_p = d_s − r1 − r2 (Eq. 1).
 
     The normal comes from the core query (from i to j); the contact point is the middle of the overlap
     along it, between the two rounded surfaces: ½ (p_a + r1 n + p_b − r2 n). Kn follows Eq. 3 with the
     volume-equivalent radii; no rolling resistance (Section 2.2). A pair whose gap lower bound stays
     positive after this step's largest possible approach is skipped (conservative advancement), and
-    each query starts from the last normal and support vertices. Returns (rows beyond max_overlap,
+    each query starts from the last normal and support vertices (``nrm``, ``hint``: warm-start caches;
+    ``ov``, ``cn``: outputs, the overlap and the normal of each queried row). Returns (rows beyond max_overlap,
     worst overlap ratio, failed queries)."""
     m = pi.shape[0]
     n_bad = 0
@@ -197,6 +198,7 @@ def polyhedron_polyhedron(pos, vel, omega, quat, radius, size, shape, verts, vst
         if status < 0:
             n_fail += 1
         nrm[k, 0], nrm[k, 1], nrm[k, 2] = nx, ny, nz
+        cn[k, 0], cn[k, 1], cn[k, 2] = nx, ny, nz
         hint[k, 0], hint[k, 1] = ha, hb
         ri = si * rounding[ki]
         rj = sj * rounding[kj]

@@ -64,7 +64,7 @@ def contact_normals(sim) -> np.ndarray:
     p, c = sim.particles, sim.contacts
     on = active_pairs(sim)
     if c.cached:
-        return c.nrm[on]
+        return c.cn[on]
     d = p.pos[c.pj[on]] - p.pos[c.pi[on]]
     return d / np.linalg.norm(d, axis=1)[:, None] if d.shape[0] else d
 

@@ -198,16 +198,21 @@ def sample_arrays(sim: Simulation) -> dict:
 
 
 def sample_shapes(arrays: dict):
-    """The shape table of a stored polyhedral sample (mass properties re-derived from the vertices), or None."""
+    """The shape table of a stored polyhedral sample, or None. The stored templates are used as they are
+    (vertices to the bit); their mass properties are recomputed from them (grainlab.shapes.polyhedron)."""
     if "shape_verts" not in arrays:
         return None
-    from .shapes.polyhedron import polyhedron
-    from .shapes.table import ShapeTable
+    from .shapes.polyhedron import mass_properties
+    from .shapes.table import ShapeTable, Template
 
-    vs, rr = arrays["shape_vstart"], arrays["shape_rounding"]
-    shapes = [polyhedron(arrays["shape_verts"][vs[k]:vs[k + 1]], float(rr[k]), name=f"shape-{k}")
-              for k in range(rr.shape[0])]
-    return ShapeTable.of(shapes)
+    vs, ts, rr = arrays["shape_vstart"], arrays["shape_tstart"], arrays["shape_rounding"]
+    templates = []
+    for k in range(rr.shape[0]):
+        v = arrays["shape_verts"][vs[k]:vs[k + 1]]
+        t = arrays["shape_tris"][ts[k]:ts[k + 1]] - vs[k]
+        mp = mass_properties(v, t, float(rr[k]))
+        templates.append(Template(f"shape-{k}", v, t, float(rr[k]), mp["volume"], np.diag(mp["inertia"]).copy()))
+    return ShapeTable.of(templates)
 
 
 def sample_box(arrays: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -264,7 +264,7 @@ class Simulation:
         nrm, hint, gap, whint = cache
         bad_pp, worst_pp, failed = interaction.polyhedron_polyhedron(
             p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, sh.verts, sh.vstart, sh.nstart, sh.nbr,
-            sh.rounding, c.pi, c.pj, fs, mom, c.f, c.c, nrm, hint, gap, c.ov, law.emod, law.kn_ks, law.mu, self.dt,
+            sh.rounding, c.pi, c.pj, fs, mom, c.f, c.c, nrm, hint, gap, c.ov, c.cn, law.emod, law.kn_ks, law.mu, self.dt,
             self.max_overlap, NARROW_TOL)
         self.narrow_failures += int(failed)
         bad_pw, worst_pw = interaction.polyhedron_wall(

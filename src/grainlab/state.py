@@ -145,7 +145,8 @@ def polyhedra(pos, size, shape, table, density: float = 2650.0, quat=None, vel=N
     norm = np.linalg.norm(quat, axis=1)
     if n and norm.min() == 0.0:
         raise ValueError("quat: zero quaternion; orientations must be non-zero (w, x, y, z)")
-    quat /= norm[:, None]
+    off = np.abs(norm - 1.0) > 1e-12  # unit quaternions (a stored state) are kept to the bit
+    quat[off] /= norm[off, None]
     mass = rho * size**3 * table.volume[shape]
     inertia = (rho * size**5)[:, None] * table.inertia[shape]
     omega = np.zeros((n, 3)) if omega is None else np.array(omega, dtype=np.float64).reshape(n, 3)

@@ -112,7 +112,7 @@ class Triaxial:
         self.p0 = float(measure.box_stress(w).mean())
         if self.p0 <= 0.0:
             raise ValueError("sample: the walls carry no stress; prepare (consolidate) the sample first")
-        self.d50 = float(np.median(2.0 * sim.particles.radius))
+        self.d50 = float(np.median(2.0 * sim.particles.size))  # volume-equivalent diameters
         self.strain_rate = self.inertial_number / (self.d50 * math.sqrt(self.density / self.p0))
         self.energy_ref = measure.elastic_energy(sim)
         self.kinetic_ratio_max = 0.0

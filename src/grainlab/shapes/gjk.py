@@ -40,6 +40,27 @@ GJK hands over to EPA when the origin is in its tetrahedron or on its simplex to
 GJK goes on for separations below ``tol``, so that a touching pair still gets the exact normal. Status: 0
 separated & converged, 1 penetrating & converged, 2 touching (|d_s| ≤ tol, the normal still valid), −1
 iteration cap, −2 no progress / degenerate. Failures still return the best estimate.
+
+Warm start (g = the previous normal, ha / hb = the previous support vertices)
+--------------------------------------------------------------------------------
+* every climb starts from the last support found (the first from the hints; EPA's from the best vertex
+  of the face expanded), so successive supports along nearby directions cost a step or two;
+* the first support is S_D(−g), then D's contact face facing the origin along −g is looked up next to it:
+  pairs b − a of the core vertices within ``BAND`` × (s_i + s_j) of their supporting planes along ±g
+  (the support vertices and their neighbours, at most 3 per core), and of their triangles the one whose
+  projection along g holds the origin (else the nearest);
+* separated along g: GJK starts from that triangle (a persisting vertex–face or edge–edge contact: 2-3
+  supports instead of ~11);
+* overlapping along g (a persisting penetration): EPA starts from that triangle and D's far side S_D(g),
+  skipping GJK. EPA does not need the origin inside its start: the face of smallest signed distance is
+  expanded first, and a converged non-negative depth means the origin is inside the polytope, so the
+  answer is certified exactly as from GJK's tetrahedron. If that EPA ends separated or fails, the general
+  path (GJK, then EPA) runs. The seed is only a starting point: it never decides the answer;
+* a cold query (g = 0) uses the centre difference; hints outside the template (or −1) are ignored.
+
+Memory: the separated path and the warm seeding allocate nothing (scalars and tuples only); EPA allocates
+two buffers (float64 [3·132 + 4·264], int64 [4·132 + 13·264]) per call — measured at ~55 ns each, about
+1-2 % of a penetrating query.
 """
 
 from __future__ import annotations
@@ -53,6 +74,7 @@ GJK_MAX_ITER = 128
 EPA_MAX_ITER = 128
 REL_GAP = 1e-9  # relative part of the convergence gap (normal accuracy when the gap test ends the loop)
 FP_FLOOR = 1e-13  # rounding floor of any length test, times the pair's length scale
+BAND = 1e-3  # warm start: core vertices within this × (s_i + s_j) of their supporting plane form the contact face
 DEGENERATE = 1e-12  # a triangle (tetrahedron) is degenerate when its area (volume) is below this × edge² (edge³)
 
 _INF = 1e300
@@ -235,62 +257,32 @@ def _pick(k, a0, a1, a2, a3):
     return a3
 
 
-# -- the query ---------------------------------------------------------------------------------------------------
+# -- GJK ---------------------------------------------------------------------------------------------------------
 
 @njit(cache=True)
-def core_query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol):
-    """Signed distance of the cores of bodies i (A) and j (B); see the module docstring.
-
-    Returns (status, dist, nx, ny, nz, pax, pay, paz, pbx, pby, pbz, ha, hb, iters): n unit from A to B,
-    p_a, p_b world witness points on the two core boundaries with p_b − p_a = dist·n, (ha, hb) the support
-    hints to cache, iters the GJK + EPA iterations."""
-    return core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb,
-                             tol, GJK_MAX_ITER, EPA_MAX_ITER)
-
-
-@njit(cache=True)
-def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol,
-                      gjk_max_iter, epa_max_iter):
-    """``core_query`` with explicit iteration caps (GJK supports, EPA added vertices)."""
-    a0, a1 = vstart[ki], vstart[ki + 1]
-    b0, b1 = vstart[kj], vstart[kj + 1]
-    RA = _rotation(quat, i)
-    RB = _rotation(quat, j)
-    cx, cy, cz = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
-    scale = si + sj + max(abs(cx), abs(cy), abs(cz))
-    floor = FP_FLOOR * scale
-    tol = max(tol, floor)
-    ha = int(ha)
-    hb = int(hb)
-
-    # initial direction: the warm normal, else the centre difference, else x
-    vx, vy, vz = gx, gy, gz
-    if vx * vx + vy * vy + vz * vz == 0.0 or not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
-        vx, vy, vz = cx, cy, cz
-        if vx * vx + vy * vy + vz * vz == 0.0:
-            vx, vy, vz = 1.0, 0.0, 0.0
-    ia, ib, wx, wy, wz = _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, -vx, -vy, -vz,
-                                    ha, hb)
-    ha, hb = ia, ib
-    # simplex: points, vertex indices in A and B, barycentric weights of v
-    p0 = (wx, wy, wz)
-    p1 = p0
-    p2 = p0
+def _gjk(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, n0, w0, w1, w2, ja0, ja1, ja2, jb0, jb1,
+         jb2, ha, hb, tol, floor, max_iter):
+    """GJK distance from the origin to D (points b − a relative to x_A), from the simplex of the n0 ≤ 3 points
+    w0… (vertex pairs ja, jb). Returns (status, inside, n, p0, p1, p2, p3, ia0..3, ib0..3, l0, l1, l2, v, ha,
+    hb, iters): status 0 converged / −1 cap / −2 breakdown; inside: the origin is in the simplex
+    (tetrahedron, or on it to rounding), to be handed to EPA; the simplex (n points, barycentric weights l)
+    and its closest point v."""
+    m, k0, k1, k2, l0, l1, l2, vx, vy, vz = _closest(n0, w0, w1, w2, w2)
+    n = m
+    p0, p1, p2 = _pick(k0, w0, w1, w2, w2), _pick(k1, w0, w1, w2, w2), _pick(k2, w0, w1, w2, w2)
     p3 = p0
-    ia0 = ia1 = ia2 = ia3 = ia
-    ib0 = ib1 = ib2 = ib3 = ib
-    l0, l1, l2 = 1.0, 0.0, 0.0
-    n = 1
-    vx, vy, vz = wx, wy, wz
+    ia0, ia1, ia2 = _pick(k0, ja0, ja1, ja2, ja2), _pick(k1, ja0, ja1, ja2, ja2), _pick(k2, ja0, ja1, ja2, ja2)
+    ib0, ib1, ib2 = _pick(k0, jb0, jb1, jb2, jb2), _pick(k1, jb0, jb1, jb2, jb2), _pick(k2, jb0, jb1, jb2, jb2)
+    ia3, ib3 = ia0, ib0
     status = -1
     iters = 0
     inside = False
-    gap = _INF
-    for it in range(gjk_max_iter):
+    for it in range(max_iter):
         iters = it + 1
         vv = vx * vx + vy * vy + vz * vz
         if vv <= floor * floor:  # the origin is on the simplex (to rounding): touching or penetrating
             inside = True
+            status = 0
             break
         ia, ib, wx, wy, wz = _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz,
                                         -vx, -vy, -vz, ha, hb)
@@ -316,6 +308,7 @@ def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, k
         if m == 4:
             n = 4
             inside = True
+            status = 0
             break
         # no progress: |v| grows by more than rounding (a smaller simplex may represent v slightly better,
         # so equal-within-rounding is progress); keep the previous simplex
@@ -331,10 +324,192 @@ def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, k
         n = m
         l0, l1, l2 = m0, m1, m2
         vx, vy, vz = ux, uy, uz
+    return (status, inside, n, p0, p1, p2, p3, ia0, ia1, ia2, ia3, ib0, ib1, ib2, ib3, l0, l1, l2, vx, vy, vz,
+            ha, hb, iters)
 
+
+# -- warm start of an overlapping pair: the contact face of D from the support hints -------------------------
+
+@njit(cache=True)
+def _band(verts, nstart, nbr, v, dx, dy, dz, s, tau):
+    """Up to 3 vertices of a core near its supporting plane along d (body frame): v (the support) and the
+    neighbours of v whose height s·(u·d) is within tau of v's. Returns (count, u0, u1, u2)."""
+    hv = verts[v, 0] * dx + verts[v, 1] * dy + verts[v, 2] * dz
+    k = 1
+    u1 = u2 = v
+    for e in range(nstart[v], nstart[v + 1]):
+        u = nbr[e]
+        if s * (hv - (verts[u, 0] * dx + verts[u, 1] * dy + verts[u, 2] * dz)) <= tau:
+            if k == 1:
+                u1 = u
+            else:
+                u2 = u
+            k += 1
+            if k == 3:
+                break
+    return k, v, u1, u2
+
+
+@njit(cache=True)
+def _contact_face(verts, nstart, nbr, RA, RB, si, sj, cx, cy, cz, gx, gy, gz, ia, ib, tau):
+    """A triangle of D's face facing m = −g (points b − a from the cores' vertices near their supporting
+    planes along ±g) whose projection along g contains the origin, or ok = False. Returns
+    (ok, p0, p1, p2, ia0, ia1, ia2, ib0, ib1, ib2)."""
+    # A's side facing B: along +g; B's side facing A: along −g (body frames)
+    dax = RA[0] * gx + RA[3] * gy + RA[6] * gz
+    day = RA[1] * gx + RA[4] * gy + RA[7] * gz
+    daz = RA[2] * gx + RA[5] * gy + RA[8] * gz
+    dbx = -(RB[0] * gx + RB[3] * gy + RB[6] * gz)
+    dby = -(RB[1] * gx + RB[4] * gy + RB[7] * gz)
+    dbz = -(RB[2] * gx + RB[5] * gy + RB[8] * gz)
+    ka, ua0, ua1, ua2 = _band(verts, nstart, nbr, ia, dax, day, daz, si, tau)
+    kb, ub0, ub1, ub2 = _band(verts, nstart, nbr, ib, dbx, dby, dbz, sj, tau)
+    # in-plane axes (t, u) ⟂ g
+    if abs(gx) <= abs(gy) and abs(gx) <= abs(gz):
+        tx, ty, tz = 0.0, -gz, gy
+    elif abs(gy) <= abs(gz):
+        tx, ty, tz = gz, 0.0, -gx
+    else:
+        tx, ty, tz = -gy, gx, 0.0
+    tl = math.sqrt(tx * tx + ty * ty + tz * tz)
+    tx, ty, tz = tx / tl, ty / tl, tz / tl
+    ux, uy, uz = gy * tz - gz * ty, gz * tx - gx * tz, gx * ty - gy * tx
+    # world vertices relative to x_A (A) and to x_B (B), and their in-plane coordinates: a point b − a of D
+    # projects to (t·(c + b − a), u·(c + b − a)), so the ≤ 9 points cost nothing more to enumerate
+    A0, A1, A2 = _world(verts, ua0, si, RA), _world(verts, ua1, si, RA), _world(verts, ua2, si, RA)
+    B0, B1, B2 = _world(verts, ub0, sj, RB), _world(verts, ub1, sj, RB), _world(verts, ub2, sj, RB)
+    ct, cu = cx * tx + cy * ty + cz * tz, cx * ux + cy * uy + cz * uz
+    at = (A0[0] * tx + A0[1] * ty + A0[2] * tz, A1[0] * tx + A1[1] * ty + A1[2] * tz,
+          A2[0] * tx + A2[1] * ty + A2[2] * tz)
+    au = (A0[0] * ux + A0[1] * uy + A0[2] * uz, A1[0] * ux + A1[1] * uy + A1[2] * uz,
+          A2[0] * ux + A2[1] * uy + A2[2] * uz)
+    bt = (B0[0] * tx + B0[1] * ty + B0[2] * tz, B1[0] * tx + B1[1] * ty + B1[2] * tz,
+          B2[0] * tx + B2[1] * ty + B2[2] * tz)
+    bu = (B0[0] * ux + B0[1] * uy + B0[2] * uz, B1[0] * ux + B1[1] * uy + B1[2] * uz,
+          B2[0] * ux + B2[1] * uy + B2[2] * uz)
+    npt = ka * kb
+    best = -_INF
+    r0, r1, r2 = -1, -1, -1
+    for q0 in range(npt):
+        x0 = ct + _pick(q0 % kb, bt[0], bt[1], bt[2], 0.0) - _pick(q0 // kb, at[0], at[1], at[2], 0.0)
+        y0 = cu + _pick(q0 % kb, bu[0], bu[1], bu[2], 0.0) - _pick(q0 // kb, au[0], au[1], au[2], 0.0)
+        for q1 in range(q0 + 1, npt):
+            x1 = ct + _pick(q1 % kb, bt[0], bt[1], bt[2], 0.0) - _pick(q1 // kb, at[0], at[1], at[2], 0.0)
+            y1 = cu + _pick(q1 % kb, bu[0], bu[1], bu[2], 0.0) - _pick(q1 // kb, au[0], au[1], au[2], 0.0)
+            e01 = x0 * y1 - x1 * y0  # signed areas of (origin, edge): all of the triangle's sign ⇒ inside
+            for q2 in range(q1 + 1, npt):
+                x2 = ct + _pick(q2 % kb, bt[0], bt[1], bt[2], 0.0) - _pick(q2 // kb, at[0], at[1], at[2], 0.0)
+                y2 = cu + _pick(q2 % kb, bu[0], bu[1], bu[2], 0.0) - _pick(q2 // kb, au[0], au[1], au[2], 0.0)
+                area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+                if area == 0.0:
+                    continue
+                e12 = x1 * y2 - x2 * y1
+                e20 = x2 * y0 - x0 * y2
+                mn = min(e01, e12, e20) / area  # smallest barycentric weight of the origin's projection
+                if mn > best:
+                    best = mn
+                    r0, r1, r2 = q0, q1, q2
+                    if mn >= 0.0:
+                        break
+            if best >= 0.0:
+                break
+        if best >= 0.0:
+            break
+    zero = (0.0, 0.0, 0.0)
+    if r0 < 0:
+        return False, zero, zero, zero, ia, ia, ia, ib, ib, ib
+    # the triangle holding the origin's projection, or (the contact is near the face's rim) the nearest:
+    # that still seeds EPA well
+    ja = (_pick(r0 // kb, ua0, ua1, ua2, ua2), _pick(r1 // kb, ua0, ua1, ua2, ua2), _pick(r2 // kb, ua0, ua1, ua2, ua2))
+    jb = (_pick(r0 % kb, ub0, ub1, ub2, ub2), _pick(r1 % kb, ub0, ub1, ub2, ub2), _pick(r2 % kb, ub0, ub1, ub2, ub2))
+    return (True, _wpoint(verts, ja[0], jb[0], si, sj, RA, RB, cx, cy, cz),
+            _wpoint(verts, ja[1], jb[1], si, sj, RA, RB, cx, cy, cz),
+            _wpoint(verts, ja[2], jb[2], si, sj, RA, RB, cx, cy, cz), ja[0], ja[1], ja[2], jb[0], jb[1], jb[2])
+
+
+@njit(cache=True)
+def _wpoint(verts, a, b, si, sj, RA, RB, cx, cy, cz):
+    ax, ay, az = _world(verts, a, si, RA)
+    bx, by, bz = _world(verts, b, sj, RB)
+    return (cx + bx - ax, cy + by - ay, cz + bz - az)
+
+
+# -- the query ---------------------------------------------------------------------------------------------------
+
+@njit(cache=True)
+def core_query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol):
+    """Signed distance of the cores of bodies i (A) and j (B); see the module docstring.
+
+    Returns (status, dist, nx, ny, nz, pax, pay, paz, pbx, pby, pbz, ha, hb, iters): n unit from A to B,
+    p_a, p_b world witness points on the two core boundaries with p_b − p_a = dist·n, (ha, hb) the support
+    hints to cache, iters the GJK + EPA iterations."""
+    # (np.int64: not as literal constants, so that this shares core_query_capped's compiled int64 version)
+    return core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb,
+                             tol, np.int64(GJK_MAX_ITER), np.int64(EPA_MAX_ITER))
+
+
+@njit(cache=True)
+def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol,
+                      gjk_max_iter, epa_max_iter):
+    """``core_query`` with explicit iteration caps (GJK supports per GJK run, EPA added vertices)."""
+    a0, a1 = vstart[ki], vstart[ki + 1]
+    b0, b1 = vstart[kj], vstart[kj + 1]
+    RA = _rotation(quat, i)
+    RB = _rotation(quat, j)
+    cx, cy, cz = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
+    scale = si + sj + max(abs(cx), abs(cy), abs(cz))
+    floor = FP_FLOOR * scale
+    tol = max(tol, floor)
+    ha = int(ha)
+    hb = int(hb)
+
+    # initial direction (A → B): the warm normal, else the centre difference, else x
+    gx_, gy_, gz_ = gx, gy, gz
+    if gx_ * gx_ + gy_ * gy_ + gz_ * gz_ == 0.0 or not (math.isfinite(gx_) and math.isfinite(gy_)
+                                                         and math.isfinite(gz_)):
+        gx_, gy_, gz_ = cx, cy, cz
+        if gx_ * gx_ + gy_ * gy_ + gz_ * gz_ == 0.0:
+            gx_, gy_, gz_ = 1.0, 0.0, 0.0
+    gl = math.sqrt(gx_ * gx_ + gy_ * gy_ + gz_ * gz_)
+    gx_, gy_, gz_ = gx_ / gl, gy_ / gl, gz_ / gl
+    ia, ib, wx, wy, wz = _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, -gx_, -gy_,
+                                    -gz_, ha, hb)
+    iters = 1
+    n0, w0, w1, w2 = 1, (wx, wy, wz), (wx, wy, wz), (wx, wy, wz)
+    ja0 = ja1 = ja2 = ia
+    jb0 = jb1 = jb2 = ib
+    if gx * gx + gy * gy + gz * gz > 0.0:
+        # warm: D's contact face next to the hints, facing the origin along −g
+        ok, q0, q1, q2, ka0, ka1, ka2, kb0, kb1, kb2 = _contact_face(
+            verts, nstart, nbr, RA, RB, si, sj, cx, cy, cz, gx_, gy_, gz_, ia, ib, BAND * (si + sj))
+        if ok and epa_max_iter > 0 and wx * gx_ + wy * gy_ + wz * gz_ < 0.0:
+            # the cores still overlap along the previous normal: seed EPA with that face and D's far side
+            # (EPA certifies the answer whatever the seed)
+            fa, fb, ex, ey, ez = _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz,
+                                            gx_, gy_, gz_, -1, -1)
+            iters += 1
+            e = _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, 4, q0, q1, q2,
+                     (ex, ey, ez), ka0, ka1, ka2, fa, kb0, kb1, kb2, fb, ia, ib, tol, floor, epa_max_iter, iters,
+                     gx_, gy_, gz_)
+            if e[0] >= 0 and e[1] <= floor:
+                return e
+            iters = e[13]  # separated after all, or a failure: the general path
+        elif ok:  # separated along g: GJK from that face (the closest feature, if it persists)
+            n0, w0, w1, w2 = 3, q0, q1, q2
+            ja0, ja1, ja2, jb0, jb1, jb2 = ka0, ka1, ka2, kb0, kb1, kb2
+    r = _gjk(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, n0, w0, w1, w2, ja0, ja1, ja2, jb0,
+             jb1, jb2, ia, ib, tol, floor, gjk_max_iter)
+    status, inside, n = r[0], r[1], r[2]
+    p0, p1, p2, p3 = r[3], r[4], r[5], r[6]
+    ia0, ia1, ia2, ia3 = r[7], r[8], r[9], r[10]
+    ib0, ib1, ib2, ib3 = r[11], r[12], r[13], r[14]
+    l0, l1, l2 = r[15], r[16], r[17]
+    vx, vy, vz = r[18], r[19], r[20]
+    ha, hb = r[21], r[22]
+    iters += r[23]
     if inside:
         return _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, n, p0, p1, p2, p3,
-                    ia0, ia1, ia2, ia3, ib0, ib1, ib2, ib3, ha, hb, tol, floor, epa_max_iter, iters, gx, gy, gz)
+                    ia0, ia1, ia2, ia3, ib0, ib1, ib2, ib3, ha, hb, tol, floor, epa_max_iter, iters, gx_, gy_, gz_)
 
     # separated: witness points from the barycentric weights of v on the simplex
     pax = pay = paz = pbx = pby = pbz = 0.0
@@ -352,7 +527,11 @@ def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, k
     if status == 0 and dist <= tol:
         status = 2
     ha, hb = ia0, ib0
-    return (status, dist, vx / dist, vy / dist, vz / dist, pos[i, 0] + pax, pos[i, 1] + pay, pos[i, 2] + paz,
+    if dist > 0.0:
+        nx, ny, nz = vx / dist, vy / dist, vz / dist
+    else:  # (a failed run only: converged ones go to EPA at |v| ≤ floor)
+        nx, ny, nz = gx_, gy_, gz_
+    return (status, dist, nx, ny, nz, pos[i, 0] + pax, pos[i, 1] + pay, pos[i, 2] + paz,
             pos[j, 0] + pbx, pos[j, 1] + pby, pos[j, 2] + pbz, ha, hb, iters)
 
 
@@ -394,12 +573,39 @@ def _bary(W, u, v, p, qx, qy, qz):
 
 
 @njit(cache=True)
+def _face_hints(verts, RA, RB, a0, a1, a2, b0, b1, b2, nx, ny, nz):
+    """Climb starts for the support of D along n: of a face's vertices, A's lowest along n, B's highest."""
+    dax = RA[0] * nx + RA[3] * ny + RA[6] * nz
+    day = RA[1] * nx + RA[4] * ny + RA[7] * nz
+    daz = RA[2] * nx + RA[5] * ny + RA[8] * nz
+    dbx = RB[0] * nx + RB[3] * ny + RB[6] * nz
+    dby = RB[1] * nx + RB[4] * ny + RB[7] * nz
+    dbz = RB[2] * nx + RB[5] * ny + RB[8] * nz
+    sa = a0
+    h = verts[a0, 0] * dax + verts[a0, 1] * day + verts[a0, 2] * daz
+    for a in (a1, a2):
+        t = verts[a, 0] * dax + verts[a, 1] * day + verts[a, 2] * daz
+        if t < h:
+            h, sa = t, a
+    sb = b0
+    h = verts[b0, 0] * dbx + verts[b0, 1] * dby + verts[b0, 2] * dbz
+    for b in (b1, b2):
+        t = verts[b, 0] * dbx + verts[b, 1] * dby + verts[b, 2] * dbz
+        if t > h:
+            h, sb = t, b
+    return sa, sb
+
+
+@njit(cache=True)
 def _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, n, p0, p1, p2, p3,
          ia0, ia1, ia2, ia3, ib0, ib1, ib2, ib3, ha, hb, tol, floor, max_iter, iters, gx, gy, gz):
+    """EPA from n ≤ 4 points of D (blown up to a tetrahedron); returns core_query's tuple. (gx, gy, gz): a
+    unit direction from A to B, the answer of an early failure and the side tried first in the blow-up."""
     maxv = max_iter + 4
     maxf = 2 * maxv
-    W = np.empty((maxv, 3))
-    FP = np.empty((maxf, 4))  # face unit normal (outward) and offset
+    fbuf = np.empty(3 * maxv + 4 * maxf)  # two allocations in all (measured: ~55 ns each)
+    W = fbuf[:3 * maxv].reshape((maxv, 3))  # vertices of the polytope (points of D)
+    FP = fbuf[3 * maxv:].reshape((maxf, 4))  # face unit normal (outward) and offset
     ibuf = np.empty(2 * maxv + 2 * maxv + 3 * maxf + 3 * maxf + 4 * maxf + 3 * maxf, np.int64)
     VA = ibuf[0:maxv]
     VB = ibuf[maxv:2 * maxv]
@@ -434,6 +640,7 @@ def _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i,
     fx, fy, fz = fx / fl, fy / fl, fz / fl
 
     # blow the simplex up to a tetrahedron: add the support farthest from its affine hull
+    far2 = (0.01 * (si + sj)) ** 2
     while nv < 4:
         bestd = -1.0
         bia = bib = -1
@@ -462,6 +669,8 @@ def _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i,
             hx, hy, hz = W[2, 0] - W[0, 0], W[2, 1] - W[0, 1], W[2, 2] - W[0, 2]
             ux, uy, uz = ey * hz - ez * hy, ez * hx - ex * hz, ex * hy - ey * hx
             ul = math.sqrt(ux * ux + uy * uy + uz * uz)
+            if ux * fx + uy * fy + uz * fz < 0.0:  # first along g: D's far side from a face found along −g
+                ul = -ul
             ux, uy, uz = ux / ul, uy / ul, uz / ul
             sx = sy = sz = 0.0
         else:
@@ -493,6 +702,8 @@ def _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i,
                 dd = tt * tt
             if dd > bestd:
                 bestd, bia, bib, bx, by, bz = dd, qa, qb, qx, qy, qz
+            if nv == 3 and bestd > far2:  # far enough from the plane: the other side is not needed
+                break
         if not bestd > (floor * floor):
             return (-2, 0.0, fx, fy, fz, pos[i, 0], pos[i, 1], pos[i, 2], pos[i, 0], pos[i, 1], pos[i, 2], ha, hb,
                     iters)
@@ -519,17 +730,16 @@ def _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i,
     FV[1, 0], FV[1, 1], FV[1, 2] = 0, 1, 3
     FV[2, 0], FV[2, 1], FV[2, 2] = 1, 2, 3
     FV[3, 0], FV[3, 1], FV[3, 2] = 0, 3, 2
+    # neighbours across each edge of that layout (edge k = FV[f, k] → FV[f, k + 1])
+    FN[0, 0], FN[0, 1], FN[0, 2] = 3, 2, 1
+    FN[1, 0], FN[1, 1], FN[1, 2] = 0, 2, 3
+    FN[2, 0], FN[2, 1], FN[2, 2] = 0, 3, 1
+    FN[3, 0], FN[3, 1], FN[3, 2] = 1, 2, 0
     nfh = 4  # high-water mark of face slots
     for f in range(4):
         alive[f] = 1
         vis[f] = 0
         inv[f] = 0
-        for k in range(3):
-            u, v = FV[f, k], FV[f, (k + 1) % 3]
-            for g in range(4):
-                for kk in range(3):
-                    if FV[g, kk] == v and FV[g, (kk + 1) % 3] == u:
-                        FN[f, k] = g
         nx, ny, nz, d, ok = _face_plane(W, FV[f, 0], FV[f, 1], FV[f, 2])
         if not ok:
             return (-2, 0.0, fx, fy, fz, pos[i, 0], pos[i, 1], pos[i, 2], pos[i, 0], pos[i, 1], pos[i, 2], ha,
@@ -540,6 +750,7 @@ def _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i,
 
     status = -1
     f = 0
+    fu0, fu1, fu2, fnx, fny, fnz, fd = FV[0, 0], FV[0, 1], FV[0, 2], FP[0, 0], FP[0, 1], FP[0, 2], FP[0, 3]
     epoch = 0
     free_head = -1  # singly linked free list threaded through FN[f, 0] of dead faces
     for it in range(max_iter + 1):
@@ -551,11 +762,16 @@ def _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i,
                 dmin = FP[g, 3]
                 f = g
         nx, ny, nz = FP[f, 0], FP[f, 1], FP[f, 2]
+        # the answer so far (kept apart: a broken expansion may overwrite the face's slot)
+        fu0, fu1, fu2, fnx, fny, fnz, fd = FV[f, 0], FV[f, 1], FV[f, 2], nx, ny, nz, dmin
         if it == max_iter:
             break  # cap: f is the best estimate
         iters += 1
+        # the face's own vertices support nearby directions: climb from the best of them
+        sa, sb = _face_hints(verts, RA, RB, VA[FV[f, 0]], VA[FV[f, 1]], VA[FV[f, 2]], VB[FV[f, 0]],
+                             VB[FV[f, 1]], VB[FV[f, 2]], nx, ny, nz)
         qa, qb, qx, qy, qz = _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz,
-                                        nx, ny, nz, ha, hb)
+                                        nx, ny, nz, sa, sb)
         ha, hb = qa, qb
         gap = nx * qx + ny * qy + nz * qz - dmin
         eps = max(floor, min(tol, REL_GAP * abs(dmin)))
@@ -669,28 +885,28 @@ def _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i,
             break
 
     # answer from face f: the origin's projection d·n on it, expressed on its vertices
-    nx, ny, nz, dmin = FP[f, 0], FP[f, 1], FP[f, 2], FP[f, 3]
+    nx, ny, nz, dmin = fnx, fny, fnz, fd
     qx, qy, qz = dmin * nx, dmin * ny, dmin * nz
-    la, lb, lc = _bary(W, FV[f, 0], FV[f, 1], FV[f, 2], qx, qy, qz)
-    if min(la, lb, lc) < -1e-9:
+    la, lb, lc = _bary(W, fu0, fu1, fu2, qx, qy, qz)
+    if min(la, lb, lc) < -1e-9 and status >= 0:
         # a coplanar neighbour (same plane within eps) may hold the projection
         eps = max(floor, min(tol, REL_GAP * abs(dmin)))
         for g in range(nfh):
             if alive[g] == 1 and g != f and FP[g, 3] <= dmin + eps:
                 ga, gb, gc = _bary(W, FV[g, 0], FV[g, 1], FV[g, 2], qx, qy, qz)
                 if min(ga, gb, gc) >= -1e-9 and FP[g, 0] * nx + FP[g, 1] * ny + FP[g, 2] * nz > 1.0 - 1e-9:
-                    f = g
+                    fu0, fu1, fu2 = FV[g, 0], FV[g, 1], FV[g, 2]
                     la, lb, lc = ga, gb, gc
                     break
-        if min(la, lb, lc) < -1e-9:  # clamp (the witness relation then holds to the face's extent only)
-            la, lb, lc = max(la, 0.0), max(lb, 0.0), max(lc, 0.0)
-            sl = la + lb + lc
-            la, lb, lc = la / sl, lb / sl, lc / sl
+    if min(la, lb, lc) < -1e-9:  # clamp (the witness relation then holds to the face's extent only)
+        la, lb, lc = max(la, 0.0), max(lb, 0.0), max(lc, 0.0)
+        sl = la + lb + lc
+        la, lb, lc = la / sl, lb / sl, lc / sl
     pax = pay = paz = pbx = pby = pbz = 0.0
     best = -1.0
     for k in range(3):
         lk = la if k == 0 else (lb if k == 1 else lc)
-        u = FV[f, k]
+        u = fu0 if k == 0 else (fu1 if k == 1 else fu2)
         ak = _world(verts, VA[u], si, RA)
         bk = _world(verts, VB[u], sj, RB)
         pax += lk * ak[0]

@@ -27,8 +27,20 @@ volume-equivalent radius ``s`` (PFC's size), its mass ``ρ·s³·volume`` and it
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
+
+
+class Template(NamedTuple):
+    """The fields :meth:`ShapeTable.of` reads (a :class:`grainlab.shapes.polyhedron.Polyhedron` has them too)."""
+
+    name: str
+    verts: np.ndarray
+    tris: np.ndarray
+    rounding: float
+    volume: float
+    inertia: np.ndarray
 
 
 @dataclass

@@ -1,0 +1,146 @@
+"""The polyhedral model through the same workflow as spheres (issue 10): presets, CLI, outputs,
+checkpoints and resume, determinism across thread counts, VTK cells, bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from grainlab import checkpoint, cli, config, experiments, measure, results
+from grainlab.triaxial import Triaxial
+
+# small and loose so that the first compaction is accepted (porosity_tol) and the test stays short
+SMALL = {"preset": "paper-polyhedra-set1", "n": 60, "porosity": 0.47, "porosity_tol": 0.05, "p0": 100e3, "seed": 3}
+RUN = ["--preset", "paper-polyhedra-set1", "--n", "60", "--porosity", "0.47", "--porosity-tol", "0.05",
+       "--p0", "100e3", "--seed", "3", "--inertial-number", "1e-3", "--axial-strain", "0.01",
+       "--record-every", "5e-4"]
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "grainlab", *args], capture_output=True, text=True, timeout=900,
+                          **kw)
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    path = tmp_path_factory.mktemp("poly") / "s.npz"
+    meta = experiments.save_prepared(config.complete(SMALL), path)
+    assert meta["state"]["narrow_phase_failures"] == 0
+    return path
+
+
+def test_a_polyhedral_sample_stores_its_shapes_and_reloads_identically(sample):
+    arrays, meta = results.load_sample(sample)
+    assert set(results.POLYHEDRON_ARRAYS) <= set(arrays)
+    sim = experiments.preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    assert sim.rigid and sim.shapes.n == 3
+    p = sim.particles
+    assert np.array_equal(p.pos, arrays["pos"]) and np.array_equal(p.quat, arrays["quat"])
+    counts = np.bincount(p.shape, minlength=3)
+    assert counts.max() - counts.min() <= 1  # the three shapes in equal numbers (Section 2.4)
+    assert p.size.max() / p.size.min() <= 1.7 + 1e-9  # volume-equivalent sizes, max/min 1.7
+    state = meta["state"]
+    assert state["porosity"] == pytest.approx(0.47, abs=0.05)
+    assert state["p_kPa"] == pytest.approx(100.0, rel=0.02)
+    for key in ("fabric_A", "coordination", "local_porosity", "narrow_phase_failures"):
+        assert key in state
+
+
+def test_drained_triaxial_on_polyhedra_writes_the_usual_result_folder(sample, tmp_path):
+    out = tmp_path / "run"
+    r = _cli("triaxial", *RUN, "--sample", str(sample), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "complete"
+    assert s["initial"]["narrow_phase_failures"] == 0 and s["narrow_phase_failures"] == 0
+    assert s["final"]["axial_strain"] == pytest.approx(0.01, abs=1e-3)
+    assert s["final"]["q_kPa"] > 0.0  # compression: the deviator builds up
+    for f in ("history.csv", "initial.vtk", "final.vtk"):
+        assert (out / f).is_file()
+    assert list(out.glob("*.png"))
+
+
+def test_polyhedra_vtk_has_one_polyhedron_cell_per_body(sample, tmp_path):
+    vtk = pytest.importorskip("vtk")
+    from grainlab import report
+
+    arrays, meta = results.load_sample(sample)
+    sim = experiments.preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    path = tmp_path / "s.vtk"
+    report.write_vtk(path, sim)
+    reader = vtk.vtkUnstructuredGridReader()
+    reader.SetFileName(str(path))
+    reader.Update()
+    grid = reader.GetOutput()
+    assert grid.GetNumberOfCells() == sim.particles.n
+    assert {grid.GetCellType(k) for k in range(grid.GetNumberOfCells())} == {vtk.VTK_POLYHEDRON}
+    # the cells are the real bodies: each cell's volume is the core hull's, s³ × the template core volume
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    ids = vtk_to_numpy(grid.GetCellData().GetArray("id"))
+    assert np.array_equal(ids, sim.particles.id)
+    cell = grid.GetCell(0)
+    bounds = np.array(cell.GetBounds()).reshape(3, 2)
+    assert np.all(bounds[:, 1] - bounds[:, 0] > 0.5 * sim.particles.size[0])
+    assert np.all(np.abs(bounds.mean(axis=1) - sim.particles.pos[0]) < sim.particles.radius[0])
+
+
+def _loaded(sample, threads):
+    import numba
+
+    arrays, meta = results.load_sample(sample)
+    cfg = {**meta["config"], "inertial_number": 1e-3, "axial_strain": 0.004, "record_every": 1e-3}
+    sim = experiments.preparation.sample_simulation(arrays, experiments.law_of(cfg))
+    old = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        tx = Triaxial(sim, "drained-compression", cfg["p0"], cfg["inertial_number"], cfg["record_every"])
+        tx.run(0.002)
+        return tx
+    finally:
+        numba.set_num_threads(old)
+
+
+def test_polyhedra_are_bit_identical_across_thread_counts_and_through_a_checkpoint(sample, tmp_path):
+    import numba
+
+    one, two = _loaded(sample, 1), _loaded(sample, 2)
+    assert np.array_equal(one.sim.particles.pos, two.sim.particles.pos)
+    assert np.array_equal(one.sim.particles.quat, two.sim.particles.quat)
+    assert np.array_equal(np.array(one.history.rows), np.array(two.history.rows), equal_nan=True)
+    # checkpoint at 0.2 %, restore, go on to 0.4 %: the same as going on without stopping
+    path = checkpoint.write(tmp_path, two, {"note": "test"})
+    restored, _ = checkpoint.read(path)
+    assert restored.sim.rigid and restored.sim.shapes.n == 3
+    numba.set_num_threads(2)
+    two.run(0.004)
+    restored.run(0.004)
+    assert np.array_equal(two.sim.particles.pos, restored.sim.particles.pos)
+    assert np.array_equal(two.sim.particles.angmom, restored.sim.particles.angmom)
+    assert np.array_equal(np.array(two.history.rows), np.array(restored.history.rows), equal_nan=True)
+
+
+def test_fabric_of_polyhedra_uses_the_contact_normals(sample):
+    arrays, meta = results.load_sample(sample)
+    sim = experiments.preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    nrm = measure.contact_normals(sim)
+    assert nrm.shape[0] == int(measure.active_pairs(sim).sum()) > 0
+    assert np.allclose(np.linalg.norm(nrm, axis=1), 1.0)
+    f = measure.fabric_tensor(sim)
+    assert np.trace(f) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("args,text", [
+    (["--mu-r", "0.1"], "mu_r = 0.1: the polyhedra have no rolling resistance"),
+    (["--rounding", "0"], "rounding (command line) = 0.0: must be in (0, 1)"),
+    (["--rounding", "1"], "rounding (command line) = 1.0: must be in (0, 1)"),
+    (["--shapes", "nowhere.json"], "nowhere.json"),
+])
+def test_bad_polyhedral_input_exits_2_with_one_line(args, text, tmp_path, capsys):
+    code = cli.main(["prepare", "--preset", "paper-polyhedra-set1", "--n", "60", *args, "--out",
+                     str(tmp_path / "s.npz")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and text in err, err
