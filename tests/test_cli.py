@@ -47,3 +47,18 @@ def test_bench_prints_one_json_line_per_n(tmp_path):
     assert 0.35 < row["porosity"] < 0.50
     assert row["particle_steps_per_s"] == pytest.approx(300 / row["seconds_per_step"])
     assert list(tmp_path.glob("bench/packing-n300-seed1.npz"))  # cached for the next run
+
+
+def test_bench_polyhedra_prints_the_sphere_keys_and_the_ratio(tmp_path):
+    """`grainlab bench --shape polyhedron`: the same JSON keys as the sphere bench, plus the sphere model
+    at the same N timed in the same run."""
+    env = {"GRAINLAB_CACHE": str(tmp_path)}
+    sphere = json.loads(_cli("bench", "--n", "60", "--steps", "5", env=env).stdout)
+    r = _cli("bench", "--shape", "polyhedron", "--n", "60", "--steps", "5", env=env)
+    assert r.returncode == 0, r.stderr
+    row = json.loads(r.stdout)
+    assert set(sphere) <= set(row)
+    assert row["shape"] == "polyhedron" and row["narrow_phase_failures"] == 0
+    assert row["contacts_mean"] > 60
+    assert row["polyhedron_over_sphere"] == pytest.approx(row["seconds_per_step"] / row["sphere_seconds_per_step"])
+    assert list(tmp_path.glob("bench/packing-poly-n60-seed1.npz"))

@@ -246,5 +246,6 @@ def test_default_grading_is_toyoura_and_pinned_only_when_a_file():
     d, passing = psd.read_grading(psd.BUILTIN["toyoura"])
     sizes = 2.0 * experiments.radii_of(cfg)
     np.testing.assert_allclose(psd.mass_passing(sizes, d), passing, atol=0.04)  # 2 000 grains: a few % scatter
-    for preset in config.PRESETS:
-        assert config.resolve(preset=preset)["psd"] == "toyoura"
+    for preset in config.PRESETS:  # spheres: the Toyoura curve; polyhedra: sizes over 1.7 (Section 2.4)
+        want = "uniform-1.7" if preset.startswith("paper-polyhedra") else "toyoura"
+        assert config.resolve(preset=preset)["psd"] == want

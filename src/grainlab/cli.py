@@ -1,4 +1,4 @@
-"""Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``, ``resume``,
+"""Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``, ``resume``, ``shape``,
 ``import``, ``export``.
 
 Bad input exits with status 2 and one line naming the option, the value and what is allowed.
@@ -107,7 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
                     default=None, metavar="FLOAT", help="wall-clock seconds between checkpoints [s] (default: the run's)")
     from .formats import FORMATS, UNITS
 
-    im = sub.add_parser("import", help="turn a sphere packing from another code into a grainlab sample")
+    im = sub.add_parser("import", help="turn a packing from another code (spheres; polyhedra: --format polyhedra) into a "
+                        "grainlab sample")
     im.add_argument("file", metavar="FILE", help="the packing file")
     im.add_argument("--format", required=True, choices=FORMATS, help="the file's format")
     im.add_argument("--out", required=True, metavar="FILE.npz", help="sample file to write")

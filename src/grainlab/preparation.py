@@ -193,7 +193,8 @@ def sample_arrays(sim: Simulation) -> dict:
         s = sim.shapes
         density = p.mass / (p.size**3 * s.volume[p.shape])
         arrays.update(density=density, quat=p.quat, size=p.size, shape=p.shape, shape_verts=s.verts,
-                      shape_vstart=s.vstart, shape_tris=s.tris, shape_tstart=s.tstart, shape_rounding=s.rounding)
+                      shape_vstart=s.vstart, shape_tris=s.tris, shape_tstart=s.tstart, shape_rounding=s.rounding,
+                      shape_names=np.array(s.names or [f"shape-{k}" for k in range(s.n)]))
     return arrays
 
 
@@ -206,12 +207,14 @@ def sample_shapes(arrays: dict):
     from .shapes.table import ShapeTable, Template
 
     vs, ts, rr = arrays["shape_vstart"], arrays["shape_tstart"], arrays["shape_rounding"]
+    names = [str(s) for s in arrays["shape_names"]] if "shape_names" in arrays else \
+        [f"shape-{k}" for k in range(rr.shape[0])]
     templates = []
     for k in range(rr.shape[0]):
         v = arrays["shape_verts"][vs[k]:vs[k + 1]]
         t = arrays["shape_tris"][ts[k]:ts[k + 1]] - vs[k]
         mp = mass_properties(v, t, float(rr[k]))
-        templates.append(Template(f"shape-{k}", v, t, float(rr[k]), mp["volume"], np.diag(mp["inertia"]).copy()))
+        templates.append(Template(names[k], v, t, float(rr[k]), mp["volume"], np.diag(mp["inertia"]).copy()))
     return ShapeTable.of(templates)
 
 

@@ -92,7 +92,7 @@ def render_sample(path, sim, view_axis: int = 1) -> None:
         pc.set_array(p.shape[order].astype(float))
         pc.set_clim(-0.5, sim.shapes.n - 0.5)
         ax.add_collection(pc)
-        bar = fig.colorbar(pc, ax=ax, ticks=range(sim.shapes.n))
+        bar = fig.colorbar(pc, ax=ax, ticks=range(sim.shapes.n), shrink=0.5)
         bar.ax.set_yticklabels(names)
     else:
         circles = [Circle((p.pos[k, axes[0]], p.pos[k, axes[1]]), p.radius[k]) for k in order]

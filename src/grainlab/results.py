@@ -24,7 +24,7 @@ SAMPLE_VERSION = 1
 SAMPLE_ARRAYS = ("pos", "radius", "density", "wall_point", "wall_normal")
 # polyhedral samples add the orientations, sizes, shapes and the shape table they index
 POLYHEDRON_ARRAYS = ("quat", "size", "shape", "shape_verts", "shape_vstart", "shape_tris", "shape_tstart",
-                     "shape_rounding")
+                     "shape_rounding")  # and, optionally, "shape_names" (str)
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
@@ -150,7 +150,7 @@ def load_npz(path, fmt: str, version: int, label: str, names=None) -> tuple[dict
 def save_sample(path, arrays: dict, meta: dict) -> None:
     """Save a sample: ``arrays`` holds :data:`SAMPLE_ARRAYS` (SI units), ``meta`` JSON-able metadata."""
     stored = {k: np.asarray(arrays[k], dtype=np.float64) for k in SAMPLE_ARRAYS}
-    stored.update({k: np.asarray(arrays[k]) for k in POLYHEDRON_ARRAYS if k in arrays})
+    stored.update({k: np.asarray(arrays[k]) for k in (*POLYHEDRON_ARRAYS, "shape_names") if k in arrays})
     save_npz(path, SAMPLE_FORMAT, SAMPLE_VERSION, stored, meta)
 
 
