@@ -11,10 +11,12 @@ import pytest
 from grainlab import checkpoint, cli, config, experiments, measure, results
 from grainlab.triaxial import Triaxial
 
-# small and loose so that the first compaction is accepted (porosity_tol) and the test stays short
-SMALL = {"preset": "paper-polyhedra-set1", "n": 60, "porosity": 0.47, "porosity_tol": 0.05, "p0": 100e3, "seed": 3}
+# small and loose so that the first compaction is accepted (porosity_tol) and the test stays short; radius
+# growth instead of the preset's walls compaction, which takes 1.6 times the steps
+SMALL = {"preset": "paper-polyhedra-set1", "n": 60, "porosity": 0.47, "porosity_tol": 0.05, "p0": 100e3, "seed": 3,
+         "compaction": "growth"}
 RUN = ["--preset", "paper-polyhedra-set1", "--n", "60", "--porosity", "0.47", "--porosity-tol", "0.05",
-       "--p0", "100e3", "--seed", "3", "--inertial-number", "1e-3", "--axial-strain", "0.01",
+       "--p0", "100e3", "--seed", "3", "--compaction", "growth", "--inertial-number", "1e-3", "--axial-strain", "0.01",
        "--record-every", "5e-4"]
 
 

@@ -117,9 +117,10 @@ PRESETS = {
     "paper-spheres": {"emod": 450e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.38, "n": 7530, "psd": "toyoura"},
     "paper-spheres-no-rolling": {"emod": 450e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.0, "n": 7530, "psd": "toyoura"},
     # Table 5: rounded polyhedra, no rolling resistance (Section 2.2); sizes max/min 1.7 (Section 2.4);
-    # Set 1 by isotropic compaction (A ≈ −0.20), Set 2 by gravity deposition (A ≈ +0.26)
+    # Set 1 by isotropic compaction with the walls moving in (A ≈ −0.20: radius growth gives A ≈ 0,
+    # docs/polyhedra.md), Set 2 by gravity deposition (A ≈ +0.26)
     "paper-polyhedra-set1": {"emod": 300e6, "kn_ks": 2.0, "mu": 0.8, "mu_r": 0.0, "n": 7490, "psd": "uniform-1.7",
-                             "shapes": "toyoura-g1", "rounding": 1e-4, "method": "isotropic"},
+                             "shapes": "toyoura-g1", "rounding": 1e-4, "method": "isotropic", "compaction": "walls"},
     "paper-polyhedra-set2": {"emod": 200e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.0, "n": 7490, "psd": "uniform-1.7",
                              "shapes": "toyoura-g1", "rounding": 1e-4, "method": "deposition"},
 }
