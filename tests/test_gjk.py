@@ -28,6 +28,13 @@ are also checked against brute force), elongated 200-vertex shapes (aspect 4 and
 1e-3 to 1e3 at positions ~10 sizes from the origin. Plus hand-made cube cases (coplanar triangles, exact
 support ties, collinear / coplanar GJK simplices, the origin on a face of D), support() against the
 brute-force argmax, the iteration caps, bad inputs, and the no-allocation property of the separated path.
+
+The warm certified facet path (gjk module docstring): taken on persisting facet contacts (exact face,
+edge–edge at the crossing point of the edges, i.e. on the diagonal of D's parallelogram facet, and
+vertex–face constructions), its answers against the oracle; a warm normal at a merely local minimum of the
+depth (another facet of D) is rejected by the certificate and the global depth returned; warm starts from
+arbitrary normals and hints give the cold answer; certified queries allocate nothing and are bit-for-bit
+repeatable.
 """
 
 from __future__ import annotations
@@ -39,7 +46,8 @@ import pytest
 from numba import njit
 from scipy.spatial.transform import Rotation
 
-from grainlab.shapes.gjk import EPA_MAX_ITER, GJK_MAX_ITER, core_query, core_query_capped, support
+from grainlab.shapes.gjk import (BAND, EPA_MAX_ITER, FP_FLOOR, GJK_MAX_ITER, _certified_facet, _contact_face,
+                                 _rotation, _support_d, core_query, core_query_capped, support)
 from grainlab.shapes.table import ShapeTable, hull
 
 coal = pytest.importorskip("coal")
@@ -609,3 +617,133 @@ def test_separated_queries_allocate_nothing(table):
             nrt.memsys_disable_stats()
     assert counts["sep"] == counts["sep1"], counts  # 40 more separated queries: not one allocation more
     assert counts["over"] - counts["over1"] == 2 * (len(over) - 1), counts  # EPA: two buffers per query
+
+
+# -- the warm certified facet path ------------------------------------------------------------------------------
+
+@njit(cache=False)  # (not cached: it reaches into the module's internals, which Numba's cache would not follow)
+def _warm_facet_code(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol):
+    """What the certified facet path does with this warm start (set up as core_query does): −1 not tried
+    (no overlap along g, or no contact face), 0 nothing usable, 1 certified, 2 not certified (EPA follows)."""
+    a0, a1 = vstart[ki], vstart[ki + 1]
+    b0, b1 = vstart[kj], vstart[kj + 1]
+    RA = _rotation(quat, i)
+    RB = _rotation(quat, j)
+    cx, cy, cz = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
+    floor = FP_FLOOR * (si + sj + max(abs(cx), abs(cy), abs(cz)))
+    tol = max(tol, floor)
+    gl = np.sqrt(gx * gx + gy * gy + gz * gz)
+    gx, gy, gz = gx / gl, gy / gl, gz / gl
+    ia, ib, wx, wy, wz = _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, -gx, -gy, -gz,
+                                    ha, hb)
+    ok, q0, q1, q2, ka0, ka1, ka2, kb0, kb1, kb2 = _contact_face(verts, nstart, nbr, RA, RB, si, sj, cx, cy, cz,
+                                                                 gx, gy, gz, ia, ib, BAND * (si + sj))
+    ov = -(wx * gx + wy * gy + wz * gz)
+    if not ok or ov <= 0.0:
+        return -1
+    c = _certified_facet(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, gx, gy, gz, ov, 3,
+                         q0, q1, q2, ka0, ka1, ka2, kb0, kb1, kb2, tol, floor, GJK_MAX_ITER)
+    return c[0]
+
+
+def _code(tab, c, g, ha, hb):
+    pos = np.array([c.xa, c.xb], float)
+    quat = np.array([c.qa, c.qb], float)
+    return _warm_facet_code(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, 0, c.sa, c.ki, 1, c.sb, c.kj,
+                            g[0], g[1], g[2], ha, hb, TOL * min(c.sa, c.sb))
+
+
+@pytest.mark.parametrize("cls", ["face", "edge", "vertex"])
+def test_certified_facet_path_on_persisting_contacts(table, cls):
+    """Exact face–face, edge–edge (the crossing point of the edges is the centre of D's parallelogram facet,
+    on the diagonal of both its triangulations) and vertex–face penetrations: warm from the answer of the same
+    configuration, and of the configuration a step earlier, the certified path answers (almost always), and
+    its answers pass the oracle's checks; elsewhere EPA answered, also checked."""
+    cases = [c for c in _cases(table, cls, seed=CLASSES.index(cls) + 7) if c.exact_dist is None]  # δ < 0
+    rng = np.random.default_rng(17)
+    same = later = 0
+    for c in cases:
+        r = _query(table, c)
+        assert r[1] < 0
+        same += _code(table, c, r[2:5], r[11], r[12]) == 1
+        warm = _query(table, c, g=r[2:5], ha=r[11], hb=r[12])
+        _check(table, c, warm, _oracle(table, c), "warm same ")
+        assert abs(warm[1] - r[1]) <= 1e-12 * min(c.sa, c.sb)
+        c2 = _perturbed(c, rng, min(c.sa, c.sb))
+        later += _code(table, c2, r[2:5], r[11], r[12]) == 1
+        warm2 = _query(table, c2, g=r[2:5], ha=r[11], hb=r[12])
+        _check(table, c2, warm2, _oracle(table, c2), "warm later ")
+    assert same >= 0.9 * len(cases), (same, len(cases))
+    assert later >= 0.8 * len(cases), (later, len(cases))
+
+
+def test_certificate_rejects_a_local_minimum(table):
+    """Two aligned elongated cores (aspect 4) side by side, overlapping by 0.01 across their long sides. The
+    depth along the long axis is another facet of D, a local minimum of the overlap over directions (~7·L),
+    not the global one (≤ 0.01·L): warm from that normal, the certificate must fail and the query still
+    return the global depth; warm from the true normal it is certified."""
+    v, _ = _local(table, ELONG)
+    q = np.array([1.0, 0, 0, 0])
+    ext = v.max(axis=0) - v.min(axis=0)
+    c = Case("local", ELONG, ELONG, np.zeros(3), q, 1.0, np.array([0.6, ext[1] - 0.01, 0.02]), q, 1.0, None, None)
+    cold = _query(table, c)
+    ref = _oracle(table, c)
+    _check(table, c, cold, ref)
+    assert -0.0101 < cold[1] < 0
+    for g in (np.array([1.0, 0, 0]), np.array([1.0, 0.05, -0.03]) / np.linalg.norm([1.0, 0.05, -0.03])):
+        assert _overlap_along(_world(table, ELONG, c.xa, c.qa, 1.0), _world(table, ELONG, c.xb, c.qb, 1.0), g) > 5.0
+        assert _code(table, c, g, -1, -1) != 1
+        warm = _query(table, c, g=g)
+        _check(table, c, warm, ref, "warm from a local minimum ")
+        assert abs(warm[1] - cold[1]) <= DIST_TOL
+    assert _code(table, c, cold[2:5], cold[11], cold[12]) == 1
+    warm = _query(table, c, g=cold[2:5], ha=cold[11], hb=cold[12])
+    _check(table, c, warm, ref, "warm certified ")
+
+
+@pytest.mark.parametrize("cls", ["overlapping", "deep", "face", "vertex"])
+def test_warm_from_arbitrary_normals_and_hints(table, cls):
+    """A warm start is only a starting point: random unit normals and random hints inside the templates give
+    the cold answer (the certificate rejects whatever does not hold, whichever path answers)."""
+    cases = _cases(table, cls, seed=CLASSES.index(cls) + 7)[:20]
+    rng = np.random.default_rng(23)
+    for c in cases:
+        ref = _oracle(table, c)
+        cold = _query(table, c)
+        for _ in range(3):
+            g = rng.normal(size=3)
+            g /= np.linalg.norm(g)
+            ha = int(rng.integers(table.vstart[c.ki], table.vstart[c.ki + 1]))
+            hb = int(rng.integers(table.vstart[c.kj], table.vstart[c.kj + 1]))
+            warm = _query(table, c, g=g, ha=ha, hb=hb)
+            _check(table, c, warm, ref, "warm random ")
+            assert abs(warm[1] - cold[1]) <= DIST_TOL * min(c.sa, c.sb)
+
+
+def test_certified_warm_penetration_allocates_nothing_and_repeats(table):
+    """The certified facet path allocates nothing (EPA's two buffers are the only allocations of a
+    penetrating query), and its answers are a pure function of the inputs (bit for bit)."""
+    nrt = pytest.importorskip("numba.core.runtime._nrt_python")
+    from numba.core.runtime import rtsys
+
+    cases = [c for k in ("face", "edge", "vertex") for c in _cases(table, k, seed=CLASSES.index(k) + 7)
+             if c.exact_dist is None]
+    cases = [c for c in cases if (lambda r: _code(table, c, r[2:5], r[11], r[12]))(_query(table, c)) == 1][:20]
+    assert len(cases) >= 15
+    pos = np.array([x for c in cases for x in (c.xa, c.xb)], float)
+    quat = np.array([x for c in cases for x in (c.qa, c.qb)], float)
+    size = np.array([x for c in cases for x in (c.sa, c.sb)], float)
+    shape = np.array([x for c in cases for x in (c.ki, c.kj)], np.int64)
+    args = (table.verts, table.vstart, table.nstart, table.nbr, pos, quat, size, shape)
+    _loop(*args, True)
+    counts = {}
+    for warm in (False, True):
+        nrt.memsys_enable_stats()
+        try:
+            a0 = rtsys.get_allocation_stats().alloc
+            s = _loop(*args, warm)
+            counts[warm] = rtsys.get_allocation_stats().alloc - a0
+        finally:
+            nrt.memsys_disable_stats()
+        assert s == _loop(*args, warm)  # the same sums, bit for bit
+    assert counts[True] == counts[False], counts  # cold (EPA) as many as cold + warm: the warm ones none

@@ -606,7 +606,7 @@ def export_packing(source, fmt: str, out, units: str = "m", axis: str = "z") -> 
         names = sim.shapes.names if sim.rigid else None
     else:
         arrays, _ = results.load_sample(source)
-        names = None
+        names = [str(s) for s in arrays["shape_names"]] if "shape_names" in arrays else None
     polyhedral = "quat" in arrays
     if polyhedral and fmt != "polyhedra":
         raise ValueError(f"--format {fmt}: {str(source)!r} holds {arrays['size'].shape[0]} polyhedra, which a sphere "
@@ -667,7 +667,8 @@ def _import_polyhedra(file, out: Path, units: str, axis: str, box, overlap_tol: 
                                               walls.normal)))
     arrays.update(quat=p.quat, size=p.size, shape=np.asarray(p.shape, dtype=np.int32), shape_verts=table.verts,
                   shape_vstart=table.vstart, shape_tris=table.tris, shape_tstart=table.tstart,
-                  shape_rounding=table.rounding)
+                  shape_rounding=table.rounding,
+                  shape_names=np.array(table.names or [f"shape-{k}" for k in range(table.n)]))
     meta = {"grainlab": __version__, "imported": {"file": str(Path(file).resolve()), "sha256": _sha256(file),
                                                   "format": "polyhedra", "units": units, "axis": axis, "box": where,
                                                   "overlap_tol": overlap_tol, "shapes": table.names}, "n": p.n}

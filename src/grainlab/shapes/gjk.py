@@ -51,16 +51,48 @@ Warm start (g = the previous normal, ha / hb = the previous support vertices)
   projection along g holds the origin (else the nearest);
 * separated along g: GJK starts from that triangle (a persisting vertex–face or edge–edge contact: 2-3
   supports instead of ~11);
-* overlapping along g (a persisting penetration): EPA starts from that triangle and D's far side S_D(g),
-  skipping GJK. EPA does not need the origin inside its start: the face of smallest signed distance is
-  expanded first, and a converged non-negative depth means the origin is inside the polytope, so the
-  answer is certified exactly as from GJK's tetrahedron. If that EPA ends separated or fails, the general
-  path (GJK, then EPA) runs. The seed is only a starting point: it never decides the answer;
+* overlapping along g (a persisting penetration): the certified facet path below; where it cannot
+  certify, EPA starts from its tetrahedron (or from that triangle and a far point of D), skipping GJK.
+  EPA does not need the origin inside its start: the face of smallest signed distance is expanded first,
+  and a converged non-negative depth means the origin is inside the polytope, so the answer is certified
+  exactly as from GJK's tetrahedron. If that EPA ends separated or fails, the general path (GJK, then EPA)
+  runs. No seed decides the answer: each is only a starting point;
 * a cold query (g = 0) uses the centre difference; hints outside the template (or −1) are ignored.
 
-Memory: the separated path and the warm seeding allocate nothing (scalars and tuples only); EPA allocates
-two buffers (float64 [3·132 + 4·264], int64 [4·132 + 13·264]) per call — measured at ~55 ns each, about
-1-2 % of a penetrating query.
+Warm penetration: the certified facet path
+------------------------------------------
+With the paper's relative rounding (1e-4) the cores penetrate in almost every contact, and a persisting
+contact keeps its facet of D from one step to the next. With m the outward normal of D's facet nearest the
+origin and the origin inside D, the depth is dist(0, ∂D) = min_u h_D(u) (h_D the support function), so
+
+* upper bound: h_D(u) for any unit u;
+* lower bound: the origin's distance to the boundary of any polytope P ⊂ D that contains it (its smallest
+  face offset) — P = conv(points of D), EPA's polytope being one such P.
+
+Steps (``_certified_facet``): (1) pull B apart along g by t = ov + s_i + s_j (ov = the overlap of the
+cores along g, from the first support), so that the origin lies outside D_t = D + t·g; (2) GJK on D_t from
+the contact face: its closest point is the foot of −t·g on D's facet next to the origin's projection (t
+larger than the facets keeps GJK's directions within a few degrees of g, so its supports stay next to the
+contact); GJK must end converged on a triangle T of D's boundary, giving the normal m = −v̂ and, from its
+last support along m, upper = h_D(m); (3) P = conv(T, X) with X a point of D far along −m (B's and A's
+best of 8 spread vertices along ±g, no climb): lower = min(offset of T, offsets of the three faces through
+T's edges and X). An edge–edge facet of D is a parallelogram {a, a'} × {b, b'} of which T is half; then P
+is the pyramid on the whole parallelogram (its diagonal is no edge of D). (4) Certified when
+upper − lower ≤ ε (ε as EPA's): the answer is T's offset p ∈ [lower, upper] and normal −(T's normal), the
+witness points from the origin's projection on T — the very criterion that ends EPA (EPA's last face and
+its support), so the result is as exact as EPA's, and deterministic. It is the *global* minimum: no
+direction of D is closer than lower (P ⊂ D contains the ball of radius lower about the origin), whatever
+the warm start — a warm normal pointing at a merely local minimum (another facet of D, closer to the origin
+elsewhere) cannot pass, since then lower ≤ depth < p ≤ upper by more than ε. Where it does not pass (the
+contact within about the depth of an edge or vertex of D, where the adjacent facets may be the nearest;
+GJK ending on an edge or vertex; a failure), EPA runs from P's tetrahedron, which already holds the
+facet; nothing is returned without EPA's certificate or this one. Measured on a 1 000-grain Toyoura packing
+(benchmarks/narrowphase_packing.py): ~97 % of the warm penetrating queries are certified, at ~2.5
+supports each, with no allocation.
+
+Memory: the separated path, the warm seeding and the certified facet path allocate nothing (scalars and
+tuples only); EPA allocates two buffers (float64 [3·132 + 4·264], int64 [4·132 + 13·264]) per call —
+measured at ~55 ns each, about 1-2 % of a cold penetrating query.
 """
 
 from __future__ import annotations
@@ -68,7 +100,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic, overload
 
 GJK_MAX_ITER = 128
 EPA_MAX_ITER = 128
@@ -80,9 +114,36 @@ DEGENERATE = 1e-12  # a triangle (tetrahedron) is degenerate when its area (volu
 _INF = 1e300
 
 
+def _borrowed(arr):
+    """A view of ``arr`` that holds no reference (null meminfo), so that handing it to the helpers costs no
+    atomic reference counting (measured: a third of a warm query's time, with the arrays passed as they
+    are). Valid while the caller holds ``arr``: core_query's arguments, for the duration of the query. In
+    pure Python (NUMBA_DISABLE_JIT) the array itself."""
+    return arr
+
+
+@intrinsic
+def _null_meminfo_view(typingctx, arr):
+    def codegen(context, builder, sig, args):
+        src = context.make_array(sig.args[0])(context, builder, value=args[0])
+        dst = context.make_array(sig.return_type)(context, builder)
+        cgutils.copy_struct(dst, src)
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        return dst._getvalue()
+
+    return arr(arr), codegen
+
+
+@overload(_borrowed)
+def _borrowed_jit(arr):
+    if isinstance(arr, types.Array):
+        return lambda arr: _null_meminfo_view(arr)
+    return None
+
+
 # -- support mapping ------------------------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def support(verts, nstart, nbr, v0, v1, dx, dy, dz, hint):
     """Global index in [v0, v1) of a vertex maximising v·d (d in the body frame), by hill-climbing over the
     vertex adjacency from ``hint`` (hint outside [v0, v1), e.g. −1 → v0)."""
@@ -120,7 +181,7 @@ def _world(verts, k, s, R):
             s * (R[6] * x + R[7] * y + R[8] * z))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, sA, sB, cx, cy, cz, dx, dy, dz, ha, hb):
     """Support of D = B − A along world d: (index in A, index in B, w = b − a relative to x_A)."""
     # A along −d: body direction −R_Aᵀ d; B along d: R_Bᵀ d
@@ -405,7 +466,9 @@ def _contact_face(verts, nstart, nbr, RA, RB, si, sj, cx, cy, cz, gx, gy, gz, ia
                     continue
                 e12 = x1 * y2 - x2 * y1
                 e20 = x2 * y0 - x0 * y2
-                mn = min(e01, e12, e20) / area  # smallest barycentric weight of the origin's projection
+                # smallest barycentric weight of the origin's projection (each signed area over the triangle's:
+                # min(e)/area would be the largest weight of a clockwise triangle)
+                mn = min(e01 / area, e12 / area, e20 / area)
                 if mn > best:
                     best = mn
                     r0, r1, r2 = q0, q1, q2
@@ -434,6 +497,204 @@ def _wpoint(verts, a, b, si, sj, RA, RB, cx, cy, cz):
     return (cx + bx - ax, cy + by - ay, cz + bz - az)
 
 
+# -- warm start of an overlapping pair: the certified facet path ---------------------------------------------
+
+@njit(cache=True)
+def _landmark(verts, v0, v1, dx, dy, dz):
+    """The best along body direction d of 8 vertices spread over [v0, v1) (no climb)."""
+    nv = v1 - v0
+    bv = v0
+    best = -_INF
+    for k in range(8):
+        v = v0 + (k * nv) // 8
+        h = verts[v, 0] * dx + verts[v, 1] * dy + verts[v, 2] * dz
+        if h > best:
+            best = h
+            bv = v
+    return bv
+
+
+@njit(cache=True)
+def _far_point(verts, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, dx, dy, dz):
+    """A point of D far along world d, without a climb: the landmarks of B along d and of A along −d.
+    Returns (index in A, index in B, point relative to x_A)."""
+    ia = _landmark(verts, a0, a1, -(RA[0] * dx + RA[3] * dy + RA[6] * dz), -(RA[1] * dx + RA[4] * dy + RA[7] * dz),
+                   -(RA[2] * dx + RA[5] * dy + RA[8] * dz))
+    ib = _landmark(verts, b0, b1, RB[0] * dx + RB[3] * dy + RB[6] * dz, RB[1] * dx + RB[4] * dy + RB[7] * dz,
+                   RB[2] * dx + RB[5] * dy + RB[8] * dz)
+    x, y, z = _wpoint(verts, ia, ib, si, sj, RA, RB, cx, cy, cz)
+    return ia, ib, x, y, z
+
+
+@njit(cache=True)
+def _plane3(p, q, r, o):
+    """Unit normal and offset (from the mean of the vertices, as _face_plane) of the plane of the triangle
+    (p, q, r), oriented so that the point o lies below it; ok = False when the triangle is degenerate or o is
+    not strictly below."""
+    ex, ey, ez = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+    fx, fy, fz = r[0] - p[0], r[1] - p[1], r[2] - p[2]
+    nx = ey * fz - ez * fy
+    ny = ez * fx - ex * fz
+    nz = ex * fy - ey * fx
+    nn = nx * nx + ny * ny + nz * nz
+    e2 = max(ex * ex + ey * ey + ez * ez, fx * fx + fy * fy + fz * fz)
+    if not nn > (DEGENERATE * e2) ** 2:
+        return 0.0, 0.0, 0.0, 0.0, False
+    sc = 1.0 / math.sqrt(nn)
+    nx, ny, nz = nx * sc, ny * sc, nz * sc
+    d = (nx * (p[0] + q[0] + r[0]) + ny * (p[1] + q[1] + r[1]) + nz * (p[2] + q[2] + r[2])) / 3.0
+    h = nx * o[0] + ny * o[1] + nz * o[2] - d
+    if h > 0.0:
+        nx, ny, nz, d, h = -nx, -ny, -nz, -d, -h
+    return nx, ny, nz, d, h < 0.0
+
+
+@njit(cache=True)
+def _side_offset(u, v, X, o):
+    """Offset of the face (u, v, X) of a pyramid with apex X, o a point strictly inside its base; −∞ when
+    degenerate (so that no certificate rests on it)."""
+    nx, ny, nz, d, ok = _plane3(u, v, X, o)
+    return d if ok else -_INF
+
+
+@njit(cache=True)
+def _bary3(p, q, r, x, y, z):
+    """Barycentric weights of the point (x, y, z) (in the plane) in the triangle (p, q, r)."""
+    abx, aby, abz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+    acx, acy, acz = r[0] - p[0], r[1] - p[1], r[2] - p[2]
+    nx = aby * acz - abz * acy
+    ny = abz * acx - abx * acz
+    nz = abx * acy - aby * acx
+    nn = nx * nx + ny * ny + nz * nz
+    rx, ry, rz = x - p[0], y - p[1], z - p[2]
+    lb = ((ry * acz - rz * acy) * nx + (rz * acx - rx * acz) * ny + (rx * acy - ry * acx) * nz) / nn
+    lc = ((aby * rz - abz * ry) * nx + (abz * rx - abx * rz) * ny + (abx * ry - aby * rx) * nz) / nn
+    return 1.0 - lb - lc, lb, lc
+
+
+@njit(cache=True)
+def _certified_facet(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, gx, gy, gz, ov, n0,
+                     q0, q1, q2, ka0, ka1, ka2, kb0, kb1, kb2, tol, floor, gjk_max_iter):
+    """Warm penetration: the facet of D next to the warm start, found by GJK on the pair pulled apart along g,
+    and certified as EPA's answer would be; see the module docstring ("Warm penetration"). (gx, gy, gz): the
+    unit warm normal; ov > 0: the overlap of the cores along it; q0… (n0 points, vertex pairs ka, kb): the
+    start simplex, on D's face facing the origin along −g.
+
+    Returns (code, r, T0, T1, T2, X, ia0, ia1, ia2, ia3, ib0, ib1, ib2, ib3, ha, hb, iters): code 1 =
+    certified, r is core_query's answer; 2 = not certified, the tetrahedron (T, X) of points of D (vertex pairs
+    ia, ib) seeds EPA; 0 = nothing usable (the general path)."""
+    zero = (0.0, 0.0, 0.0)
+    none = (-2, 0.0, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1, -1, 0)
+    # D_t = D + t·g (B moved by t along g): its distance to the origin is about t − ov > 0, and for t ≫ the
+    # facets' size its closest point is the foot of −t·g on D's facet next to the origin's projection, which
+    # GJK reaches along directions within a few degrees of g (supports next to the contact, not across D)
+    t = ov + (si + sj)
+    tx, ty, tz = t * gx, t * gy, t * gz
+    w0 = (q0[0] + tx, q0[1] + ty, q0[2] + tz)
+    w1 = (q1[0] + tx, q1[1] + ty, q1[2] + tz)
+    w2 = (q2[0] + tx, q2[1] + ty, q2[2] + tz)
+    r = _gjk(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx + tx, cy + ty, cz + tz, n0, w0, w1, w2,
+             ka0, ka1, ka2, kb0, kb1, kb2, ka0, kb0, tol, floor, gjk_max_iter)
+    iters = r[23]
+    sa, sb = r[21], r[22]  # the last support, along m below
+    ia0, ia1, ia2, ib0, ib1, ib2 = r[7], r[8], r[9], r[11], r[12], r[13]
+    if r[0] == 0 and not r[1] and r[2] == 2 and ia0 != ia1 and ib0 != ib1:
+        # a segment (a, b)–(a', b') is no edge of D (those are translates of A's or B's edges): it is the
+        # diagonal of the parallelogram facet {a, a'} × {b, b'} (an edge–edge contact at the crossing point
+        # of the edges), whose corner (a, b') completes the triangle
+        ia1, ia2, ib1, ib2 = ia0, ia1, ib1, ib1
+    elif r[0] != 0 or r[1] or r[2] != 3:  # not a converged closest point inside a triangle of D_t's boundary
+        return 0, none, zero, zero, zero, zero, -1, -1, -1, -1, -1, -1, -1, -1, sa, sb, iters
+    vx, vy, vz = r[18], r[19], r[20]
+    vl = math.sqrt(vx * vx + vy * vy + vz * vz)
+    mx, my, mz = -vx / vl, -vy / vl, -vz / vl  # D's outward normal of that facet
+    # the triangle T, the support along m and an apex X in D's own coordinates (all of them points of D)
+    T0 = _wpoint(verts, ia0, ib0, si, sj, RA, RB, cx, cy, cz)
+    T1 = _wpoint(verts, ia1, ib1, si, sj, RA, RB, cx, cy, cz)
+    T2 = _wpoint(verts, ia2, ib2, si, sj, RA, RB, cx, cy, cz)
+    S = _wpoint(verts, sa, sb, si, sj, RA, RB, cx, cy, cz)
+    fa, fb, xx, xy, xz = _far_point(verts, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, gx, gy, gz)
+    X = (xx, xy, xz)
+    nx, ny, nz, p, ok = _plane3(T0, T1, T2, X)
+    if not ok or nx * mx + ny * my + nz * mz < 0.5 or p < 0.0:
+        return 0, none, zero, zero, zero, zero, -1, -1, -1, -1, -1, -1, -1, -1, sa, sb, iters
+    # upper bound of the depth: h_D(m); lower bound: the origin's distance to the boundary of the pyramid
+    # P = conv(T, X) ⊂ D, its smallest face offset
+    upper = mx * S[0] + my * S[1] + mz * S[2]
+    eps = max(floor, min(tol, REL_GAP * p))
+    o = ((T0[0] + T1[0] + T2[0]) / 3.0, (T0[1] + T1[1] + T2[1]) / 3.0, (T0[2] + T1[2] + T2[2]) / 3.0)
+    lower = min(p, _side_offset(T0, T1, X, o), _side_offset(T1, T2, X, o), _side_offset(T2, T0, X, o))
+    # an edge–edge facet of D is a parallelogram {a, a'} × {b, b'} of which T is half: a diagonal of it is no
+    # edge of D, so the pyramid on the whole parallelogram (4th corner Y) replaces the one on T
+    Y = zero
+    ya = yb = -1
+    c0 = c1 = c2 = 0
+    if upper - lower > eps and not (ia0 == ia1 and ia1 == ia2):
+        # corner c0: shares its A vertex with one of the others and its B vertex with the other
+        for k in range(3):
+            k1, k2 = (k + 1) % 3, (k + 2) % 3
+            ak, a1_, a2_ = _pick(k, ia0, ia1, ia2, ia2), _pick(k1, ia0, ia1, ia2, ia2), _pick(k2, ia0, ia1, ia2, ia2)
+            bk, b1_, b2_ = _pick(k, ib0, ib1, ib2, ib2), _pick(k1, ib0, ib1, ib2, ib2), _pick(k2, ib0, ib1, ib2, ib2)
+            if ((ak == a1_ and bk == b2_ and bk != b1_ and ak != a2_)
+                    or (ak == a2_ and bk == b1_ and bk != b2_ and ak != a1_)):
+                c0, c1, c2 = k, k1, k2
+                ya = a2_ if ak == a1_ else a1_
+                yb = b1_ if ak == a1_ else b2_
+                break
+        if ya >= 0:
+            C = _pick(c0, T0, T1, T2, T2)
+            D1 = _pick(c1, T0, T1, T2, T2)
+            D2 = _pick(c2, T0, T1, T2, T2)
+            Y = _wpoint(verts, ya, yb, si, sj, RA, RB, cx, cy, cz)
+            o = (0.5 * (D1[0] + D2[0]), 0.5 * (D1[1] + D2[1]), 0.5 * (D1[2] + D2[2]))  # the centre of C D1 Y D2
+            ux, uy, uz, py, oky = _plane3(D1, Y, D2, X)  # the other half (coplanar up to rounding)
+            if oky:
+                lower = min(p, py, _side_offset(C, D1, X, o), _side_offset(D1, Y, X, o), _side_offset(Y, D2, X, o),
+                            _side_offset(D2, C, X, o))
+            else:
+                ya = -1
+    if upper - lower > eps:  # not certified (EPA from the tetrahedron, its faces are those of P)
+        return 2, none, T0, T1, T2, X, ia0, ia1, ia2, fa, ib0, ib1, ib2, fb, sa, sb, iters
+    # certified: depth p ∈ [lower, upper], normal n = −(T's normal); witness points from the origin's
+    # projection p·n on T (or, for a parallelogram, on its other half), expressed on the vertex pairs
+    qx, qy, qz = p * nx, p * ny, p * nz
+    la, lb, lc = _bary3(T0, T1, T2, qx, qy, qz)
+    j0, j1, j2 = ia0, ia1, ia2
+    h0, h1, h2 = ib0, ib1, ib2
+    if min(la, lb, lc) < -1e-9 and ya >= 0:
+        la, lb, lc = _bary3(_pick(c1, T0, T1, T2, T2), Y, _pick(c2, T0, T1, T2, T2), qx, qy, qz)
+        j0, j1, j2 = _pick(c1, ia0, ia1, ia2, ia2), ya, _pick(c2, ia0, ia1, ia2, ia2)
+        h0, h1, h2 = _pick(c1, ib0, ib1, ib2, ib2), yb, _pick(c2, ib0, ib1, ib2, ib2)
+    if min(la, lb, lc) < -1e-9:  # the facet extends beyond T there: EPA finds the coplanar triangle
+        return 2, none, T0, T1, T2, X, ia0, ia1, ia2, fa, ib0, ib1, ib2, fb, sa, sb, iters
+    la, lb, lc = max(la, 0.0), max(lb, 0.0), max(lc, 0.0)
+    sl = la + lb + lc
+    la, lb, lc = la / sl, lb / sl, lc / sl
+    pax = pay = paz = pbx = pby = pbz = 0.0
+    best = -1.0
+    ha, hb = j0, h0
+    for k in range(3):
+        lk = la if k == 0 else (lb if k == 1 else lc)
+        ja = j0 if k == 0 else (j1 if k == 1 else j2)
+        jb = h0 if k == 0 else (h1 if k == 1 else h2)
+        ak = _world(verts, ja, si, RA)
+        bk = _world(verts, jb, sj, RB)
+        pax += lk * ak[0]
+        pay += lk * ak[1]
+        paz += lk * ak[2]
+        pbx += lk * bk[0]
+        pby += lk * bk[1]
+        pbz += lk * bk[2]
+        if lk > best:
+            best = lk
+            ha, hb = ja, jb
+    dist = -p
+    status = 2 if abs(dist) <= tol else 1
+    res = (status, dist, -nx, -ny, -nz, pos[i, 0] + pax, pos[i, 1] + pay, pos[i, 2] + paz,
+           pos[i, 0] + cx + pbx, pos[i, 1] + cy + pby, pos[i, 2] + cz + pbz, ha, hb, iters)
+    return 1, res, T0, T1, T2, X, ia0, ia1, ia2, fa, ib0, ib1, ib2, fb, ha, hb, iters
+
+
 # -- the query ---------------------------------------------------------------------------------------------------
 
 @njit(cache=True)
@@ -452,6 +713,8 @@ def core_query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, 
 def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol,
                       gjk_max_iter, epa_max_iter):
     """``core_query`` with explicit iteration caps (GJK supports per GJK run, EPA added vertices)."""
+    verts, vstart, nstart, nbr, pos, quat = (_borrowed(verts), _borrowed(vstart), _borrowed(nstart), _borrowed(nbr),
+                                             _borrowed(pos), _borrowed(quat))
     a0, a1 = vstart[ki], vstart[ki + 1]
     b0, b1 = vstart[kj], vstart[kj + 1]
     RA = _rotation(quat, i)
@@ -482,15 +745,25 @@ def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, k
         # warm: D's contact face next to the hints, facing the origin along −g
         ok, q0, q1, q2, ka0, ka1, ka2, kb0, kb1, kb2 = _contact_face(
             verts, nstart, nbr, RA, RB, si, sj, cx, cy, cz, gx_, gy_, gz_, ia, ib, BAND * (si + sj))
-        if ok and epa_max_iter > 0 and wx * gx_ + wy * gy_ + wz * gz_ < 0.0:
-            # the cores still overlap along the previous normal: seed EPA with that face and D's far side
-            # (EPA certifies the answer whatever the seed)
-            fa, fb, ex, ey, ez = _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz,
-                                            gx_, gy_, gz_, -1, -1)
-            iters += 1
-            e = _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, 4, q0, q1, q2,
-                     (ex, ey, ez), ka0, ka1, ka2, fa, kb0, kb1, kb2, fb, ia, ib, tol, floor, epa_max_iter, iters,
-                     gx_, gy_, gz_)
+        ovg = -(wx * gx_ + wy * gy_ + wz * gz_)  # overlap of the cores along g
+        if ok and epa_max_iter > 0 and ovg > 0.0:
+            # the cores still overlap along the previous normal: the facet of D there, certified (or else the
+            # tetrahedron it makes with D's far side seeds EPA)
+            c = _certified_facet(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, gx_, gy_,
+                                 gz_, ovg, 3, q0, q1, q2, ka0, ka1, ka2, kb0, kb1, kb2, tol, floor, gjk_max_iter)
+            iters += c[16]
+            if c[0] == 1:
+                r = c[1]
+                return (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12], iters)
+            if c[0] == 2:
+                e = _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, 4, c[2], c[3],
+                         c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13], c[14], c[15], tol, floor,
+                         epa_max_iter, iters, gx_, gy_, gz_)
+            else:
+                fa, fb, ex, ey, ez = _far_point(verts, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, gx_, gy_, gz_)
+                e = _epa(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, 4, q0, q1, q2,
+                         (ex, ey, ez), ka0, ka1, ka2, fa, kb0, kb1, kb2, fb, ia, ib, tol, floor, epa_max_iter,
+                         iters, gx_, gy_, gz_)
             if e[0] >= 0 and e[1] <= floor:
                 return e
             iters = e[13]  # separated after all, or a failure: the general path
