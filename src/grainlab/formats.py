@@ -595,7 +595,13 @@ def vtk_points(pos: np.ndarray, point_data: dict, dataset: str = "POLYDATA", tit
         buf.write(f"\nCELLS {n} {2 * n}\n".encode() + cells)
         buf.write(f"\nCELL_TYPES {n}\n".encode() + np.ones(n, dtype=">i4").tobytes())  # VTK_VERTEX
     buf.write(f"\nPOINT_DATA {n}\n".encode())
-    for name, values in point_data.items():
+    _vtk_data(buf, point_data)
+    return buf.getvalue()
+
+
+def _vtk_data(buf, data: dict) -> None:
+    """SCALARS ([n]) and VECTORS ([n, 3]) sections, int or double, big-endian binary."""
+    for name, values in data.items():
         values = np.asarray(values)
         integer = np.issubdtype(values.dtype, np.integer)
         kind, dtype = ("int", ">i4") if integer else ("double", ">f8")
@@ -605,7 +611,6 @@ def vtk_points(pos: np.ndarray, point_data: dict, dataset: str = "POLYDATA", tit
             buf.write(f"SCALARS {name} {kind} 1\nLOOKUP_TABLE default\n".encode())
         buf.write(np.ascontiguousarray(values, dtype=dtype).tobytes())
         buf.write(b"\n")
-    return buf.getvalue()
 
 
 # -- checks and conversion -----------------------------------------------------------------------------
@@ -684,16 +689,7 @@ def vtk_polyhedra(points: np.ndarray, body_of_point: np.ndarray, tris: np.ndarra
     buf.write(f"\nCELLS {n} {stream.shape[0]}\n".encode() + stream.astype(">i4").tobytes())
     buf.write(f"\nCELL_TYPES {n}\n".encode() + np.full(n, 42, dtype=">i4").tobytes())  # VTK_POLYHEDRON
     buf.write(f"\nCELL_DATA {n}\n".encode())
-    for name, values in cell_data.items():
-        values = np.asarray(values)
-        integer = np.issubdtype(values.dtype, np.integer)
-        kind, dtype = ("int", ">i4") if integer else ("double", ">f8")
-        if values.ndim == 2:
-            buf.write(f"VECTORS {name} {kind}\n".encode())
-        else:
-            buf.write(f"SCALARS {name} {kind} 1\nLOOKUP_TABLE default\n".encode())
-        buf.write(np.ascontiguousarray(values, dtype=dtype).tobytes())
-        buf.write(b"\n")
+    _vtk_data(buf, cell_data)
     return buf.getvalue()
 
 
