@@ -17,9 +17,20 @@ penetrating cores: that is the common case of a packing, not the exception.
 Each configuration is then moved as in one DEM step (centres by 1e-4 × size, orientations by 1e-4 rad):
 ``cold`` queries it from scratch (zero guess, no hints), ``warm`` from the previous step's normal and
 support hints, as the interaction loop does. The timing loop is a compiled (Numba) loop over the
-configurations, single thread, best of ``--repeat`` passes. Compile time is measured in fresh processes:
-with an empty Numba cache (true compile) and with the cache filled (cache load), plus the same-process
-first call. Output: JSON to ``--out`` (default benchmarks/results/narrowphase.json), also printed.
+configurations, single thread, best of ``--repeat`` passes in CPU time of the timing thread (the shared
+cores' other loads do not count; passes of several kernels are interleaved). Compile time is measured in
+fresh processes: with an empty Numba cache (true compile) and with the cache filled (cache load), plus the
+same-process first call. Output: JSON to ``--out`` (default benchmarks/results/narrowphase.json), also
+printed.
+
+``--baseline PATH`` times another version of grainlab/shapes/gjk.py (e.g. the previous commit's, from
+``git show ebd468e:src/grainlab/shapes/gjk.py``) on the same configurations in the same run; ``--packing
+SAMPLE`` adds the queries of a real polyhedral packing, their counts (supports, EPA runs, allocations), and
+the pair kernel and the DEM step, before / after (benchmarks/narrowphase_packing.py).
+
+Warm penetrating queries mostly take the certified facet path (see the gjk module docstring); vertex–vertex
+contacts (``penetrating_vertex_contact``: the origin within the depth of a vertex of D) cannot be certified
+by a facet and fall back to EPA.
 """
 
 from __future__ import annotations
@@ -43,6 +54,7 @@ SEP = 1e-2
 OVERLAP = 1e-3
 STEP_MOVE = 1e-4
 TOL = 1e-10
+STATES = ("separated", "penetrating", "penetrating_vertex_contact")
 
 
 def _table(seed=2021):
@@ -65,10 +77,11 @@ def _table(seed=2021):
     return ShapeTable.of(out)
 
 
-def _kernel():
+def _kernel(core_query=None):
     from numba import njit
 
-    from grainlab.shapes.gjk import core_query
+    if core_query is None:
+        from grainlab.shapes.gjk import core_query
 
     @njit(cache=False)
     def run(verts, vstart, nstart, nbr, pos, quat, size, shape, g, hint, out_dist, out_iters, out_status):
@@ -170,19 +183,24 @@ def _configs(tab, run, ka, kb, m, target, rng, placement):
     return size, shape, pos, quat, pos2, quat2, L
 
 
-def _time(tab, run, pos, quat, size, shape, g0, h0, repeat):
+def _time(tab, runs, pos, quat, size, shape, g0, h0, repeat):
+    """Best of ``repeat`` passes of each kernel of ``runs`` (interleaved, so that a load on the shared cores
+    hits them alike), in CPU time of this thread: [(µs per query, dist, iters, status)] per kernel."""
     m = g0.shape[0]
-    best = np.inf
+    best = [np.inf] * len(runs)
+    outs = [None] * len(runs)
     for _ in range(repeat):
-        g = g0.copy()
-        hint = h0.copy()
-        d = np.empty(m)
-        it = np.empty(m, np.int64)
-        st = np.empty(m, np.int64)
-        t0 = time.perf_counter()
-        run(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, size, shape, g, hint, d, it, st)
-        best = min(best, time.perf_counter() - t0)
-    return best / m * 1e6, d, it, st
+        for k, run in enumerate(runs):
+            g = g0.copy()
+            hint = h0.copy()
+            d = np.empty(m)
+            it = np.empty(m, np.int64)
+            st = np.empty(m, np.int64)
+            t0 = time.thread_time()
+            run(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, size, shape, g, hint, d, it, st)
+            best[k] = min(best[k], time.thread_time() - t0)
+            outs[k] = (d, it, st)
+    return [(best[k] / m * 1e6, *outs[k]) for k in range(len(runs))]
 
 
 def _compile_times():
@@ -211,6 +229,12 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=5, help="timed passes (best kept)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "narrowphase.json"))
+    ap.add_argument("--baseline", default=None,
+                    help="another version of grainlab/shapes/gjk.py, timed on the same configurations")
+    ap.add_argument("--packing", default=None,
+                    help="a polyhedral grainlab sample: also time the queries of a real packing "
+                         "(benchmarks/narrowphase_packing.py)")
+    ap.add_argument("--packing-steps", type=int, default=50)
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -219,6 +243,12 @@ def main(argv=None):
     import_s = time.perf_counter() - t0
     tab = _table()
     run = _kernel()
+    runs = [run]
+    sys.path.insert(0, str(Path(__file__).parent))
+    if args.baseline:
+        from narrowphase_packing import _module
+
+        runs.append(_kernel(_module(args.baseline).core_query))
     t0 = time.perf_counter()
     m0 = 1
     run(tab.verts, tab.vstart, tab.nstart, tab.nbr, np.array([[0.0, 0, 0], [5, 0, 0]]),
@@ -244,10 +274,11 @@ def main(argv=None):
                 g_warm[:, :3] = g[:, 3:6]
                 h_warm = -np.ones((m, 4), np.int64)
                 h_warm[:, :2] = h[:, 2:4]
-                us_cold, d_cold, it_cold, st_cold = _time(tab, run, pos2, quat2, size, shape, np.zeros((m, 6)),
-                                                          -np.ones((m, 4), np.int64), args.repeat)
-                us_warm, d_warm, it_warm, st_warm = _time(tab, run, pos2, quat2, size, shape, g_warm, h_warm,
-                                                          args.repeat)
+                cold = _time(tab, runs, pos2, quat2, size, shape, np.zeros((m, 6)), -np.ones((m, 4), np.int64),
+                             args.repeat)
+                warm = _time(tab, runs, pos2, quat2, size, shape, g_warm, h_warm, args.repeat)
+                us_cold, d_cold, it_cold, st_cold = cold[0]
+                us_warm, d_warm, it_warm, st_warm = warm[0]
                 rows.append({
                     "pair": f"{SHAPES[a][0]}({SHAPES[a][1]})-{SHAPES[b][0]}({SHAPES[b][1]})",
                     "state": state,
@@ -262,6 +293,15 @@ def main(argv=None):
                     "failures_warm": int((st_warm < 0).sum()),
                     "max_warm_cold_dist_diff_over_size": float(np.max(np.abs(d_warm - d_cold) / L)),
                 })
+                if args.baseline:
+                    rows[-1].update({
+                        "baseline_us_per_query_cold": round(cold[1][0], 3),
+                        "baseline_us_per_query_warm": round(warm[1][0], 3),
+                        "baseline_iters_mean_cold": round(float(cold[1][2].mean()), 2),
+                        "baseline_iters_mean_warm": round(float(warm[1][2].mean()), 2),
+                        "max_baseline_dist_diff_over_size": float(max(np.max(np.abs(cold[1][1] - d_cold) / L),
+                                                                      np.max(np.abs(warm[1][1] - d_warm) / L))),
+                    })
                 print(json.dumps(rows[-1]), file=sys.stderr)
 
     def mean(state, key):
@@ -279,16 +319,25 @@ def main(argv=None):
         "overlap_over_size": OVERLAP,
         "compile": {"same_process_first_call_s": round(first_call_s, 3), "import_s": round(import_s, 3),
                     **_compile_times()},
-        "summary_us_per_query": {
-            "separated_cold": mean("separated", "us_per_query_cold"),
-            "separated_warm": mean("separated", "us_per_query_warm"),
-            "penetrating_cold": mean("penetrating", "us_per_query_cold"),
-            "penetrating_warm": mean("penetrating", "us_per_query_warm"),
-            "penetrating_vertex_contact_cold": mean("penetrating_vertex_contact", "us_per_query_cold"),
-            "penetrating_vertex_contact_warm": mean("penetrating_vertex_contact", "us_per_query_warm"),
-        },
+        "timing": "CPU time of the timing thread (time.thread_time), best of --repeat interleaved passes",
+        "summary_us_per_query": {f"{st}_{cw}": mean(st, f"us_per_query_{cw}") for st in STATES
+                                 for cw in ("cold", "warm")},
         "rows": rows,
     }
+    if args.baseline:
+        result["baseline"] = {
+            "module": str(args.baseline),
+            "summary_us_per_query": {f"{st}_{cw}": mean(st, f"baseline_us_per_query_{cw}") for st in STATES
+                                     for cw in ("cold", "warm")},
+        }
+    if args.packing:
+        from narrowphase_packing import main as packing_main
+
+        pargs = ["--sample", str(args.packing), "--steps", str(args.packing_steps), "--counts", "1000", "--kernel",
+                 "--repeat", str(max(args.repeat, 20))]
+        if args.baseline:
+            pargs += ["--baseline", str(args.baseline)]
+        result["packing"] = packing_main(pargs, quiet=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n")
