@@ -175,3 +175,41 @@ def test_cube_on_an_incline_sticks_or_slides_at_tan_theta_equal_mu(ratio):
     else:
         a = G * (math.sin(theta) - mu * math.cos(theta))
         assert -along == pytest.approx(0.5 * a * (sim.step_count * sim.dt) ** 2, rel=0.02)
+
+
+def _quat_mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+@pytest.mark.parametrize("turn", [False, True])
+def test_two_stacked_boxes_push_with_kn_times_the_overlap_of_eq_1(turn):
+    """Face-to-face boxes overlapping by δ: the force is Kn·δ (Eq. 2, Kn from Eq. 3 with the
+    volume-equivalent radii) along the face normal, the contact point halfway along it; a rigid rotation
+    of the pair rotates the force and leaves its magnitude (objectivity of the geometry)."""
+    from grainlab.law import pair_stiffness
+
+    shape = _box(1.0, 0.9, 0.8)
+    table = ShapeTable.of([shape])
+    s1, s2 = 1e-3, 1.4e-3
+    overlap = 2e-6
+    gap = 0.5 * (s1 + s2) * shape.dims[2] - overlap  # centre distance: half rounded heights minus δ
+    pos = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, gap]])
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (2, 1))
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    if turn:
+        q = np.array([0.8, 0.3, -0.4, 0.34])
+        q /= np.linalg.norm(q)
+        pos = pos @ rotation_matrices(q[None])[0].T
+        quat = np.array([_quat_mul(q, quat[0]), _quat_mul(q, quat[1])])
+    p = polyhedra(pos + 0.01, [s1, s2], [0, 0], table, quat=quat)
+    sim = gl.Simulation(p, law=LAW, shapes=table)  # evaluates the forces of the state at rest
+    c = sim.contacts
+    kn = pair_stiffness(LAW.emod, LAW.kn_ks, s1, s2)[0]
+    axis = rotation_matrices(q[None])[0][:, 2]
+    assert c.ov[0] == pytest.approx(overlap, rel=1e-9)  # geometry exact to the narrow phase's tolerance
+    np.testing.assert_allclose(c.f[0], -kn * overlap * axis, rtol=0, atol=1e-9 * kn * overlap)
+    lever = (c.c[0] - p.pos[0]) @ axis
+    assert lever == pytest.approx(0.5 * s1 * shape.dims[2] - 0.5 * overlap, rel=1e-9)  # halfway in the overlap

@@ -140,7 +140,7 @@ def _spin(q0, q1, q2, q3, l0, l1, l2, axis, angle):
 
 
 @njit(cache=True, inline="always")
-def _to_body(q0, q1, q2, q3, x, y, z, sign):
+def rotate(q0, q1, q2, q3, x, y, z, sign):
     """Rotate (x, y, z) by q (sign = 1: body → world) or by its conjugate (sign = −1: world → body)."""
     a, b, c = sign * q1, sign * q2, sign * q3
     tx = 2.0 * (b * z - c * y)
@@ -170,7 +170,7 @@ def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, m
         lz = angmom[p, 2] + _damped(tz, omega[p, 2], alpha) * dt
         angmom[p, 0], angmom[p, 1], angmom[p, 2] = lx, ly, lz
         q0, q1, q2, q3 = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
-        l0, l1, l2 = _to_body(q0, q1, q2, q3, lx, ly, lz, -1.0)
+        l0, l1, l2 = rotate(q0, q1, q2, q3, lx, ly, lz, -1.0)
         s = mass_scale[p]
         i0, i1, i2 = s * inertia[p, 0], s * inertia[p, 1], s * inertia[p, 2]
         h = 0.5 * dt
@@ -182,7 +182,7 @@ def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, m
         qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
         q0, q1, q2, q3 = q0 / qn, q1 / qn, q2 / qn, q3 / qn
         quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3] = q0, q1, q2, q3
-        wx, wy, wz = _to_body(q0, q1, q2, q3, l0 / i0, l1 / i1, l2 / i2, 1.0)
+        wx, wy, wz = rotate(q0, q1, q2, q3, l0 / i0, l1 / i1, l2 / i2, 1.0)
         omega[p, 0], omega[p, 1], omega[p, 2] = wx, wy, wz
         moved, bad = _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_pos, move_limit2)
         if moved:
@@ -193,31 +193,11 @@ def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, m
 
 
 @njit(cache=True)
-def _body_stiffness(n, radius, pi, pj, wp, emod, kn_ks):
-    """Per body: translational stiffness Σ max(Kn, Ks) and rotational Σ (Ks·R² + Kr) over every listed
-    neighbour pair, touching or not: no other contact can form before the next rebuild."""
-    kt = np.zeros(n)
-    kr = np.zeros(n)
-    for k in range(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        kn, ks, krr, rm = pair_stiffness(emod, kn_ks, radius[i], radius[j])
-        kt[i] += max(kn, ks)
-        kt[j] += max(kn, ks)
-        kr[i] += ks * radius[i] ** 2 + krr
-        kr[j] += ks * radius[j] ** 2 + krr
-    for k in range(wp.shape[0]):
-        p = wp[k]
-        kn, ks, krr, rm = wall_stiffness(emod, kn_ks, radius[p])
-        kt[p] += max(kn, ks)
-        kr[p] += ks * radius[p] ** 2 + krr
-    return kt, kr
-
-
-@njit(cache=True)
-def _rigid_stiffness(n, size, radius, pi, pj, wp, emod, kn_ks):
-    """As :func:`_body_stiffness` for non-spheres: Kn from the volume-equivalent radii (Eq. 3), and a
-    contact anywhere on the body, up to its bounding radius from the centre, loads the rotation."""
+def _body_stiffness(n, size, radius, pi, pj, wp, emod, kn_ks, rigid):
+    """Per body: translational stiffness Σ max(Kn, Ks) and rotational stiffness over every listed
+    neighbour pair, touching or not: no other contact can form before the next rebuild. Kn from the
+    volume-equivalent radii (Eq. 3). Rotation: spheres Σ (Ks·R² + Kr); other bodies (``rigid``) Σ
+    max(Kn, Ks)·R², a contact anywhere up to the bounding radius R loading the rotation."""
     kt = np.zeros(n)
     kr = np.zeros(n)
     for k in range(pi.shape[0]):
@@ -226,13 +206,13 @@ def _rigid_stiffness(n, size, radius, pi, pj, wp, emod, kn_ks):
         kn, ks, krr, rm = pair_stiffness(emod, kn_ks, size[i], size[j])
         kt[i] += max(kn, ks)
         kt[j] += max(kn, ks)
-        kr[i] += max(kn, ks) * radius[i] ** 2
-        kr[j] += max(kn, ks) * radius[j] ** 2
+        kr[i] += max(kn, ks) * radius[i] ** 2 if rigid else ks * radius[i] ** 2 + krr
+        kr[j] += max(kn, ks) * radius[j] ** 2 if rigid else ks * radius[j] ** 2 + krr
     for k in range(wp.shape[0]):
         p = wp[k]
         kn, ks, krr, rm = wall_stiffness(emod, kn_ks, size[p])
         kt[p] += max(kn, ks)
-        kr[p] += max(kn, ks) * radius[p] ** 2
+        kr[p] += max(kn, ks) * radius[p] ** 2 if rigid else ks * radius[p] ** 2 + krr
     return kt, kr
 
 
@@ -247,10 +227,8 @@ def body_timesteps(particles, contacts, law) -> np.ndarray:
     """
     p = particles
     rigid = bool(np.any(p.kind != SPHERE))
-    if rigid:
-        kt, kr = _rigid_stiffness(p.n, p.size, p.radius, contacts.pi, contacts.pj, contacts.wp, law.emod, law.kn_ks)
-    else:
-        kt, kr = _body_stiffness(p.n, p.radius, contacts.pi, contacts.pj, contacts.wp, law.emod, law.kn_ks)
+    kt, kr = _body_stiffness(p.n, p.size, p.radius, contacts.pi, contacts.pj, contacts.wp, law.emod, law.kn_ks,
+                             rigid)
     alone = kt == 0.0
     if alone.any():
         r = p.size[alone]

@@ -11,6 +11,7 @@ import math
 
 from numba import njit, prange
 
+from .integrator import rotate
 from .law import linear_rolling, pair_stiffness, wall_stiffness
 from .shapes.gjk import core_query, support
 
@@ -133,16 +134,6 @@ def wall_totals(ww, f, kn, force_out, stiff_out):
 
 
 @njit(cache=True, inline="always")
-def _rotate(quat, p, x, y, z):
-    """Q(q_p) · (x, y, z): body → world."""
-    w, a, b, c = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
-    tx = 2.0 * (b * z - c * y)
-    ty = 2.0 * (c * x - a * z)
-    tz = 2.0 * (a * y - b * x)
-    return (x + w * tx + b * tz - c * ty, y + w * ty + c * tx - a * tz, z + w * tz + a * ty - b * tx)
-
-
-@njit(cache=True, inline="always")
 def _motion(vel, omega, radius, i, j, dt):
     """Upper bound of how much the gap between bodies i and j can close in one step, m."""
     dvx = vel[j, 0] - vel[i, 0]
@@ -256,19 +247,14 @@ def polyhedron_wall(pos, vel, omega, quat, size, shape, verts, vstart, nstart, n
         r = s * rounding[sh]
         wnx, wny, wnz = wall_normal[w, 0], wall_normal[w, 1], wall_normal[w, 2]
         # deepest core vertex: support of the body along −n_w (body frame: Qᵀ(−n_w))
-        qw, qx, qy, qz = quat[p, 0], -quat[p, 1], -quat[p, 2], -quat[p, 3]
-        tx = 2.0 * (qy * -wnz - qz * -wny)
-        ty = 2.0 * (qz * -wnx - qx * -wnz)
-        tz = 2.0 * (qx * -wny - qy * -wnx)
-        bx = -wnx + qw * tx + qy * tz - qz * ty
-        by = -wny + qw * ty + qz * tx - qx * tz
-        bz = -wnz + qw * tz + qx * ty - qy * tx
+        qw, qx, qy, qz = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
+        bx, by, bz = rotate(qw, qx, qy, qz, -wnx, -wny, -wnz, -1.0)
         v = support(verts, nstart, nbr, vstart[sh], vstart[sh + 1], bx, by, bz, whint[k])
         whint[k] = v
         ox = pos[p, 0] - wall_point[w, 0]
         oy = pos[p, 1] - wall_point[w, 1]
         oz = pos[p, 2] - wall_point[w, 2]
-        vx, vy, vz = _rotate(quat, p, verts[v, 0], verts[v, 1], verts[v, 2])
+        vx, vy, vz = rotate(qw, qx, qy, qz, verts[v, 0], verts[v, 1], verts[v, 2], 1.0)
         overlap = r - (ox * wnx + oy * wny + oz * wnz + s * (vx * wnx + vy * wny + vz * wnz))
         wov[k] = overlap
         if overlap <= 0.0:
@@ -281,7 +267,7 @@ def polyhedron_wall(pos, vel, omega, quat, size, shape, verts, vstart, nstart, n
         worst = max(worst, ratio)
         sx = sy = sz = sw = 0.0
         for u in range(vstart[sh], vstart[sh + 1]):
-            ux, uy, uz = _rotate(quat, p, verts[u, 0], verts[u, 1], verts[u, 2])
+            ux, uy, uz = rotate(qw, qx, qy, qz, verts[u, 0], verts[u, 1], verts[u, 2], 1.0)
             depth = r - (ox * wnx + oy * wny + oz * wnz + s * (ux * wnx + uy * wny + uz * wnz))
             if depth > 0.0:
                 sx += depth * ux
