@@ -1,7 +1,7 @@
 """Cost of the warm narrow phase on a real packing: core_query on the touching pairs of a polyhedral sample.
 
 The sample (``--sample``, a grainlab sample file) is loaded and run for ``--steps`` DEM steps; then the
-pairs that the next step's ``interaction.polyhedron_polyhedron`` would query (gap lower bound not positive,
+pairs that the next step's ``interaction.polyhedron_forces`` would query (gap lower bound not positive,
 bounding spheres overlapping) are taken with their cached normals and support hints — exactly the queries of
 that step — and timed in a compiled single-thread loop, per class:
 
@@ -12,7 +12,7 @@ that step — and timed in a compiled single-thread loop, per class:
 queries in the same process, and compares the answers. ``--counts N`` re-runs up to N queries per class in
 a child process with Numba's JIT disabled, the module's functions wrapped by counters: support calls (two
 per support of D) and climbs that moved, GJK and EPA runs, EPA face planes, buffers allocated (np.empty),
-certified-path attempts. ``--kernel`` also times interaction.polyhedron_polyhedron itself on the packing's
+certified-path attempts. ``--kernel`` also times interaction.polyhedron_forces itself on the packing's
 state, and the whole DEM step, with the current narrow phase and (given ``--baseline``) with a copy of
 grainlab.interaction built on the baseline. Timings are CPU time of the timing thread (the shared cores'
 other loads do not count), best of ``--repeat``, the variants interleaved. Output: JSON to ``--out`` (or
@@ -108,7 +108,7 @@ def packing_queries(sample, steps):
     sim.run(steps)
     p, c, sh = sim.particles, sim.contacts, sim.shapes
     pi, pj = c.pi.astype(np.int64), c.pj.astype(np.int64)
-    # the skip tests of polyhedron_polyhedron (conservative advancement, then bounding spheres)
+    # the skip tests of polyhedron_forces (conservative advancement, then bounding spheres)
     dv = p.vel[pj] - p.vel[pi]
     wi = np.linalg.norm(p.omega[pi], axis=1)
     wj = np.linalg.norm(p.omega[pj], axis=1)
@@ -162,7 +162,7 @@ def _interaction_with(gjk_path, tmp):
 
 
 def kernel_times(sample, steps, repeat, baseline=None, tmp="/tmp"):
-    """ms per call of interaction.polyhedron_polyhedron on the packing's state (the warm-start caches and
+    """ms per call of interaction.polyhedron_forces (pairs and walls) on the packing's state (the warm-start caches and
     the shear history restored before each call, so that every call does the same next step), one thread,
     and ms per DEM step over 20 steps (all kernels; each variant from the same start); with ``baseline``,
     also the same with grainlab.interaction built on that gjk.py."""
@@ -181,13 +181,19 @@ def kernel_times(sample, steps, repeat, baseline=None, tmp="/tmp"):
     if baseline:
         mods["baseline"] = _interaction_with(baseline, tmp)
 
+    w = sim.walls
+
     def call(mod):
         nrm, hint, gap, fs = c.nrm.copy(), c.hint.copy(), c.gap.copy(), c.fs.copy()
-        f, cc, ov, cn = c.f.copy(), c.c.copy(), c.ov.copy(), c.cn.copy()
+        f, tj, cc, ov, cn = c.f.copy(), c.tj.copy(), c.c.copy(), c.ov.copy(), c.cn.copy()
+        wfs, whint = c.wfs.copy(), c.whint.copy()
+        force, torque = p.force.copy(), p.torque.copy()
         t0 = time.thread_time()
-        mod.polyhedron_polyhedron(p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, sh.verts, sh.vstart,
-                                  sh.nstart, sh.nbr, sh.rounding, c.pi, c.pj, fs, c.mom, f, cc, nrm, hint, gap, ov,
-                                  cn, law.emod, law.kn_ks, law.mu, sim.dt, sim.max_overlap, NARROW_TOL)
+        mod.polyhedron_forces(p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, p.mass, sim.gravity,
+                              sh.verts, sh.vstart, sh.nstart, sh.nbr, sh.rounding, c.pj, c.row_start, fs, c.mom, f,
+                              tj, cc, nrm, hint, gap, ov, cn, c.wall_start, c.ww, wfs, c.wmom.copy(), c.wf.copy(),
+                              c.wc.copy(), c.wkn.copy(), whint, c.wov.copy(), w.point, w.normal, w.vel, w.mu,
+                              law.emod, law.kn_ks, law.mu, sim.dt, sim.max_overlap, NARROW_TOL, force, torque)
         return time.thread_time() - t0, ov
 
     for mod in mods.values():
@@ -303,7 +309,7 @@ def main(argv=None, quiet=False):
     ap.add_argument("--baseline", default=None, help="path of another gjk.py to time on the same queries")
     ap.add_argument("--counts", type=int, default=0, help="queries per class for the counted (no-JIT) run")
     ap.add_argument("--kernel", action="store_true",
-                    help="also time interaction.polyhedron_polyhedron and the DEM step (and the baseline's)")
+                    help="also time interaction.polyhedron_forces and the DEM step (and the baseline's)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
 

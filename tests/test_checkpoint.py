@@ -166,7 +166,7 @@ def test_a_tuning_store_replays_finished_compactions_exactly(tmp_path):
     from grainlab import packing, preparation
 
     radius = packing.uniform_radii(150, 1e-3, 1.7, np.random.default_rng(1))
-    args = (radius, 0.46, 100e3, gl.ContactLaw())
+    args = (radius, 0.475, 100e3, gl.ContactLaw())  # between the μ = 0 and μ = 0.1 porosities: two or more tries
     key = {"what": "this test", "seed": 4}
     first, prep1 = preparation.prepare_isotropic(*args, seed=4, store=checkpoint.TuningStore(tmp_path / "t.npz", key))
     assert checkpoint.TuningStore(tmp_path / "t.npz", {**key, "seed": 5}).tries == {}  # other inputs: not used

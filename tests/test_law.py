@@ -27,7 +27,8 @@ def test_stiffness_formulas_eqs_3_6_7():
 
 
 def _law(kn, ks, kr, rm, mu, mu_r, overlap, n, dv, dw, spin, dt, fs, m):
-    return linear_rolling(kn, ks, kr, rm, mu, mu_r, overlap, *n, *dv, *dw, spin, dt, *fs, *m)
+    out = linear_rolling(kn, ks, kr, rm, mu, mu_r, overlap, *n, *dv, *dw, spin, dt, *fs, *m)
+    return out[0:3], out[3:6], out[6:9]
 
 
 def test_small_bend_rotation_gives_kr_theta():
@@ -96,17 +97,21 @@ def test_objectivity_rigid_rotation_keeps_fs_and_m(axis):
     w = rate * np.asarray(axis, float) / np.linalg.norm(axis)
     fs = np.array([[2e-3, -1e-3, 0.0]])
     mom = np.array([[1e-7, 2e-7, 0.0]])
-    f = np.zeros((1, 3))
-    c = np.zeros((1, 3))
-    pi, pj = np.array([0], np.int32), np.array([1], np.int32)
+    f, tj = np.zeros((1, 3)), np.zeros((1, 3))
+    force, torque = np.zeros((2, 3)), np.zeros((2, 3))
+    pi, pj, row_start = np.array([0], np.int32), np.array([1], np.int32), np.array([0, 1, 1])
+    no_walls = (np.zeros(3, np.int64), np.zeros(0, np.int32), np.zeros(0, np.int32)) + (np.zeros((0, 3)),) * 4 + (np.zeros(0),) \
+        + (np.zeros((0, 3)),) * 3 + (np.zeros(0),) * 2
     omega = np.tile(w, (2, 1))
+    scratch = np.zeros((1, interaction.SLOTS * interaction.BLOCK))
     fs0, m0 = np.linalg.norm(fs), np.linalg.norm(mom)
     steps = 2000  # 0.1 rad in total
     for k in range(steps):
         rot = _rotation(axis, rate * dt * k)
         x = pos @ rot.T
         vel = np.cross(w, x)
-        interaction.sphere_sphere(x, vel, omega, r, pi, pj, fs, mom, f, c, EMOD, RATIO, 10.0, 10.0, dt, 0.5)
+        interaction.sphere_forces(x, vel, omega, r, np.ones(2), np.zeros(3), pi, pj, row_start, fs, mom, f, tj,
+                                  *no_walls, EMOD, RATIO, 10.0, 10.0, dt, 0.5, force, torque, scratch)
     assert np.linalg.norm(fs) == pytest.approx(fs0, rel=1e-10)  # rounding of v = ω × x only
     assert np.linalg.norm(mom) == pytest.approx(m0, rel=1e-10)
     # direction: turned by the same rotation, to first order in the step angle (0.1 rad in 2000 steps)

@@ -5,7 +5,11 @@ same test: the same packing, six frictionless walls (STL squares), the paper's l
 can express it, the same time step and strain rate, σ3 held by LIGGGHTS's wall servo. Writes the
 history in grainlab's column names.
 
-    python3 benchmarks/peers/liggghts_triaxial.py <case_dir> <history.csv> [<work_dir>]
+    python3 benchmarks/peers/liggghts_triaxial.py <case_dir> <history.csv> [<work_dir>] [--ranks N]
+
+--ranks N (default 1) runs LIGGGHTS on N MPI ranks: ``mpirun -np N --oversubscribe --allow-run-as-root
+liggghts -in in.triaxial`` (``--mpirun`` names another launcher). LIGGGHTS picks the processor grid
+itself; the script reads it back from the log and stops if it does not hold N ranks (a serial build).
 
 Mapping (README.md): hooke/stiffness with kn = Emod·π·R/2 (Eq. 3, equal radii), kt = kn/(Kn/Ks); wall
 kn = Emod·π·R; Coulomb μ; rolling_friction epsd2 with the paper's μr (cap exact, stiffness not);
@@ -14,10 +18,13 @@ instead. The servo (mesh module servo) moves a wall at vel_max·kp·(F_target �
 so that this equals grainlab's proportional rule gain·ΔF/(ΣKn·dt) with ΣKn of the wall at the start,
 and the target force follows the face area every recorded row.
 """
+import argparse
 import csv
 import json
 import math
 import os
+import re
+import shutil
 import subprocess
 import sys
 import time
@@ -51,7 +58,24 @@ def square(path, ax, plane, lo, hi, pad):
         f.write("endsolid wall\n")
 
 
-def main(case_dir, out_csv, work):
+def command(ranks, mpirun="mpirun"):
+    """The command line that runs the input script on ``ranks`` MPI ranks (1: plain ``liggghts``)."""
+    if ranks == 1:
+        return ["liggghts", "-in", "in.triaxial"]
+    return [mpirun, "-np", str(ranks), "--oversubscribe", "--allow-run-as-root", "liggghts", "-in", "in.triaxial"]
+
+
+def fail(message):
+    """One line on stderr and exit status 2 (a usage or set-up error, not a LIGGGHTS failure)."""
+    print(f"liggghts_triaxial.py: error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
+def main(case_dir, out_csv, work, ranks=1, mpirun="mpirun"):
+    if ranks < 1:
+        fail(f"--ranks must be at least 1, not {ranks}")
+    if ranks > 1 and shutil.which(mpirun) is None:
+        fail(f"--ranks {ranks} needs '{mpirun}' on the PATH (apt-get install -y openmpi-bin)")
     with open(os.path.join(case_dir, "case.json")) as f:
         c = json.load(f)
     with open(os.path.join(case_dir, "packing.csv")) as f:
@@ -145,13 +169,23 @@ jump SELF loop
 """
     with open(os.path.join(work, "in.triaxial"), "w") as f:
         f.write(script)
+    env = dict(os.environ, OMP_NUM_THREADS="1")  # one thread per rank
     t0 = time.perf_counter()
-    run = subprocess.run(["liggghts", "-in", "in.triaxial"], cwd=work, capture_output=True, text=True)
+    run = subprocess.run(command(ranks, mpirun), cwd=work, capture_output=True, text=True, env=env)
     seconds = time.perf_counter() - t0
     with open(os.path.join(work, "log.txt"), "w") as f:
         f.write(run.stdout + run.stderr)
     if run.returncode != 0:
         sys.exit(f"LIGGGHTS failed (see {work}/log.txt):\n{run.stdout[-2000:]}{run.stderr[-2000:]}")
+    # "  2 by 1 by 1 MPI processor grid" (read_data) and "Loop time of T on N procs ..." (every run)
+    grid = re.search(r"^\s*(\d+) by (\d+) by (\d+) MPI processor grid", run.stdout, re.M)
+    grid = [int(g) for g in grid.groups()] if grid else None
+    if grid is None or grid[0] * grid[1] * grid[2] != ranks:
+        sys.exit(f"LIGGGHTS ran on a processor grid {grid}, not on {ranks} ranks: a serial (non-MPI) build? "
+                 f"(see {work}/log.txt)")
+    loops = [(float(t), int(p)) for t, p in re.findall(r"^Loop time of (\S+) on (\d+) procs", run.stdout, re.M)]
+    # atoms per rank after `run 0` ("Nlocal:    150 ave 151 max 149 min")
+    nlocal = re.search(r"^Nlocal:\s+(\S+) ave (\S+) max (\S+) min", run.stdout, re.M)
     seen, data = set(), []
     for ln in run.stdout.splitlines():
         p = ln.split()
@@ -181,12 +215,31 @@ jump SELF loop
         for row in out:
             w.writerow(["" if x != x else repr(x) for x in row])
     steps = int(data[-1][0]) if data else 0
+    loop_seconds = sum(t for t, _ in loops)
     info = {"code": "liggghts", "steps": steps, "seconds": seconds, "seconds_per_step": seconds / max(steps, 1),
-            "threads": 1, "rows": len(out), "n": n}
+            "loop_seconds": loop_seconds, "loop_seconds_per_step": loop_seconds / max(steps, 1),
+            "threads": 1, "ranks": ranks, "processor_grid": grid, "rows": len(out), "n": n}
+    if nlocal:
+        ave, most = float(nlocal[1]), float(nlocal[2])
+        info["atoms_per_rank"] = {"ave": ave, "max": most, "min": float(nlocal[3])}
+        # LIGGGHTS cuts the padded domain into equal slabs, so only 1 or 2 slabs per axis split the packing evenly
+        if ranks > 1 and most > 1.25 * ave:
+            print(f"warning: the {'x'.join(map(str, grid))} processor grid gives one rank {most:g} atoms, "
+                  f"{most / ave:.2g} times the mean (2, 4 or 8 ranks split this box evenly)", file=sys.stderr)
     with open(out_csv + ".json", "w") as f:
         json.dump(info, f)
     print(json.dumps(info), flush=True)
+    return info
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else os.path.dirname(os.path.abspath(sys.argv[2])) + "/liggghts")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("case_dir", help="packing.csv and case.json (written by compare_triaxial.py)")
+    ap.add_argument("history", help="the history CSV to write (the timing goes to the same name plus .json)")
+    ap.add_argument("work_dir", nargs="?", default=None,
+                    help="where the LIGGGHTS input and log go (default: liggghts/ beside HISTORY)")
+    ap.add_argument("--ranks", type=int, default=1, help="MPI ranks (default 1: no mpirun)")
+    ap.add_argument("--mpirun", default="mpirun", help="MPI launcher for --ranks > 1 (default mpirun)")
+    a = ap.parse_args()
+    main(a.case_dir, a.history, a.work_dir or os.path.dirname(os.path.abspath(a.history)) + "/liggghts",
+         a.ranks, a.mpirun)

@@ -24,7 +24,7 @@ from . import packing
 from .law import ContactLaw
 from .measure import active_pairs, active_wall_contacts, box_volume, porosity
 from .simulation import Simulation
-from .state import polyhedra, spheres
+from .state import polyhedra, spatial_order, spheres
 from .walls import box, box_corners
 
 PAPER_LAW = ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
@@ -32,6 +32,7 @@ PREP_LAW = ContactLaw(emod=450e6, kn_ks=3.0, mu=0.1, mu_r=0.0)
 POLY_LAW = ContactLaw(emod=300e6, kn_ks=2.0, mu=0.8, mu_r=0.0)  # Table 5, Set 1
 POLY_PREP_LAW = ContactLaw(emod=300e6, kn_ks=2.0, mu=0.1, mu_r=0.0)
 SIZES = (1000, 7500, 30000, 100000)
+TILE_FROM = 200_000  # at and above this N (spheres) the packing is a mirror tiling of a smaller one
 SHAPES = ("sphere", "polyhedron")
 
 
@@ -61,6 +62,10 @@ def bench_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3,
                 return out
         except (OSError, ValueError, KeyError, EOFError) as e:  # unreadable cache: rebuild it
             sys.stderr.write(f"grainlab: rebuilding unreadable cached packing {path}: {e}\n")
+    if not poly and n >= TILE_FROM:
+        out = tiled_packing(n, seed, r_min, p0)
+        _save_packing(path, *out)
+        return out
     rng = np.random.default_rng(seed)
     radius = packing.uniform_radii(n, r_min, 1.7, rng)
     grains = radius
@@ -72,11 +77,41 @@ def bench_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3,
                           stress_tol=0.02, progress=None, shapes=packing.table_of(grains))
     lo, hi = box_corners(sim.walls)
     extra = {"shape": parts.shape, "quat": parts.quat} if poly else {}
+    _save_packing(path, parts.pos, parts.size, lo, hi, extra)
+    return parts.pos.copy(), parts.size.copy(), lo, hi, extra
+
+
+def _save_packing(path, pos, radius, lo, hi, extra) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, pos=parts.pos, radius=parts.size, lo=lo, hi=hi, **extra)
+    np.savez(tmp, pos=pos, radius=radius, lo=lo, hi=hi, **extra)
     os.replace(tmp, path)
-    return parts.pos.copy(), parts.size.copy(), lo, hi, extra
+
+
+def tiled_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3):
+    """The packing of n = m³·n0 spheres (m tiles per axis, n0 ≥ 4 000) made of the n0-sphere benchmark
+    packing and its mirror images: tile (i, j, k) is the packing reflected across the planes of every
+    odd index. Across a seam each sphere faces its own mirror image, so the seam carries the contacts
+    the wall carried (a sphere pressed by δ on the wall overlaps its image by 2δ, with the pair
+    stiffness Emod·π·R/2 of Eq. 3: the same force). Building 1 000 000 spheres directly would take
+    hours here; this takes the 8 000-sphere packing (≈ 15 s) and seconds more. Z-ordered."""
+    m = max(2, round((n / 8000) ** (1.0 / 3.0)))
+    n0, rest = divmod(n, m**3)
+    if rest or n0 < 4000:
+        raise ValueError(f"--n = {n}: a tiled benchmark packing needs N = m³·n0 with n0 ≥ 4000 "
+                         f"(for example 1000000 = 5³·8000)")
+    pos0, r0, lo0, hi0, _ = bench_packing(n0, seed, r_min, p0)
+    span = hi0 - lo0
+    blocks = []
+    for idx in np.ndindex(m, m, m):
+        q = pos0 - lo0
+        odd = np.array(idx) % 2 == 1
+        q[:, odd] = span[odd] - q[:, odd]
+        blocks.append(lo0 + np.array(idx) * span + q)
+    pos = np.concatenate(blocks)
+    radius = np.tile(r0, m**3)
+    order = spatial_order(pos, 2.0 * float(radius.max()))
+    return pos[order], radius[order], lo0, lo0 + m * span, {}
 
 
 def bench_simulation(n: int, seed: int = 1, shape: str = "sphere") -> Simulation:

@@ -34,7 +34,7 @@ from .triaxial import COLUMNS, History, Triaxial
 from .walls import Walls
 
 FORMAT = "grainlab-checkpoint"
-VERSION = 1
+VERSION = 2  # 2: contact store with first- and second-body rows (grainlab 0.4)
 NAME = "checkpoint.npz"
 PREVIOUS = "checkpoint-previous.npz"
 

@@ -4,7 +4,8 @@ Two lists, one per pair kind (sphere–sphere, sphere–wall); polyhedron kinds 
 Each list row is a Verlet neighbour pair; it is a *contact* while its bodies overlap. History rows
 (``fs`` [m, 3] N, ``mom`` [m, 3] N·m, acting on the first body) are zeroed when the contact opens and
 carried over, by key, when the lists are rebuilt. Outputs of the last step: ``f`` [m, 3] force on the
-first body (N) and ``c`` [m, 3] contact point (m).
+first body (N), ``tj`` [m, 3] torque on the second body about its centre (N·m), and for polyhedra ``c``
+[m, 3] the contact point (m; spheres: zero length, the point is x_i + (r_i − δ/2)·n).
 
 Polyhedron lists also carry the narrow phase's warm start, by key like the history: ``nrm`` [m, 3] the
 last normal, ``hint`` [m, 2] the last support vertices (global rows of the shape table), ``gap`` [m] a
@@ -12,10 +13,11 @@ lower bound of the rounded bodies' separation (m; 0 in contact and after a rebui
 the overlap of the last step (m, < 0 apart) and ``cn`` [m, 3] its contact normal; wall rows: ``whint`` [mw] and ``wov`` [mw]. Sphere lists
 keep these at zero length.
 
-``adj_start`` [n+1] / ``adj`` [2m] list, for each body, the pair rows it belongs to: entry e ≥ 0 means
-row e with the body first, e < 0 row −e−1 with the body second. Wall rows are sorted by body, so
-``wall_start`` [n+1] delimits each body's rows. The gather loops that sum forces per body follow this
-fixed order, which makes the sums bit-identical whatever the thread count.
+Rows are sorted by (first body, second body), so ``row_start`` [n+1] delimits the rows where each body
+is first; ``back_start`` [n+1] / ``back`` [m] list, in ascending order, the rows where it is second.
+Wall rows are sorted by body, and ``wall_start`` [n+1] delimits each body's rows. A step sums each
+body's forces in a fixed order (gravity, its first-body rows, its wall rows, then its second-body rows),
+which makes the sums bit-identical whatever the thread count.
 """
 
 from __future__ import annotations
@@ -39,9 +41,11 @@ class ContactStore:
     fs: np.ndarray
     mom: np.ndarray
     f: np.ndarray
+    tj: np.ndarray
     c: np.ndarray
-    adj_start: np.ndarray
-    adj: np.ndarray
+    row_start: np.ndarray
+    back_start: np.ndarray
+    back: np.ndarray
     wp: np.ndarray
     ww: np.ndarray
     wfs: np.ndarray
@@ -63,8 +67,8 @@ class ContactStore:
     def empty(cls, n: int, cached: bool = False) -> "ContactStore":
         e = np.empty(0, np.int32)
         z = np.zeros(n + 1, np.int64)
-        return cls(e, e, _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), z, np.empty(0, np.int32),
-                   e, e, _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), np.zeros(0), z.copy(), cached,
+        return cls(e, e, _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), z, z.copy(),
+                   np.empty(0, np.int32), e, e, _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), np.zeros(0), z.copy(), cached,
                    _zeros3(0), np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), _zeros3(0), np.zeros(0, np.int64),
                    np.zeros(0))
 
@@ -77,7 +81,7 @@ class ContactStore:
 
     def _drop_outputs(self) -> None:
         """Release the per-step outputs before a rebuild allocates new lists (lower peak memory)."""
-        self.f = self.c = self.adj = None
+        self.f = self.tj = self.c = self.back = None
 
     def rebuild(self, pos, radius, skin, wall_point, wall_normal) -> None:
         """New neighbour lists; the history of pairs present in both lists is kept."""
@@ -95,8 +99,10 @@ class ContactStore:
         else:
             fs, mom = _carry(self.pi, self.pj, [self.fs, self.mom], [_zeros3(m), _zeros3(m)], pi, pj, n)
         self.pi, self.pj, self.fs, self.mom = pi, pj, fs, mom
-        self.f, self.c = _zeros3(m), _zeros3(m)  # outputs: refilled by the next step
-        self.adj_start, self.adj = _adjacency(pi, pj, n)
+        self.f, self.tj = _zeros3(m), _zeros3(m)  # outputs: refilled by the next step
+        self.c = _zeros3(m if self.cached else 0)
+        self.row_start = np.searchsorted(pi, np.arange(n + 1)).astype(np.int64)
+        self.back_start, self.back = _back_rows(pj, n)
         self.rebuild_walls(pos, radius, skin, wall_point, wall_normal)
 
     def rebuild_walls(self, pos, radius, skin, wall_point, wall_normal) -> None:
@@ -132,19 +138,17 @@ def _carry(old_a, old_b, old_rows, new_rows, a, b, nb):
 
 
 @njit(cache=True)
-def _adjacency(pi, pj, n):
-    m = pi.shape[0]
+def _back_rows(pj, n):
+    """Rows where each body is second, in ascending row order (a counting sort of ``pj``)."""
+    m = pj.shape[0]
     start = np.zeros(n + 1, dtype=np.int64)
     for k in range(m):
-        start[pi[k] + 1] += 1
         start[pj[k] + 1] += 1
     for p in range(n):
         start[p + 1] += start[p]
     fill = start[:-1].copy()
-    adj = np.empty(2 * m, dtype=np.int32)
+    back = np.empty(m, dtype=np.int32)
     for k in range(m):
-        adj[fill[pi[k]]] = k
-        fill[pi[k]] += 1
-        adj[fill[pj[k]]] = -k - 1
+        back[fill[pj[k]]] = k
         fill[pj[k]] += 1
-    return start, adj
+    return start, back

@@ -1,7 +1,8 @@
 """Leapfrog (velocity-Verlet equivalent) integration with local non-viscous damping, and time steps.
 
-One kernel per step, in parallel over bodies: gather each body's contact forces in the fixed adjacency
-order (deterministic, no atomics), add gravity, apply Cundall's local damping (PFC's default), then
+One kernel per step, in parallel over bodies: complete each body's resultant with the reactions of the
+pairs where it is second, in a fixed order (deterministic, no atomics; the interaction kernels summed
+gravity and the rest), apply Cundall's local damping (PFC's default), then
 
     v(t+dt/2) = v(t−dt/2) + dt·(F + F_d)/(s·m),   x(t+dt) = x(t) + dt·v(t+dt/2),
     F_d,k = −α·|F_k|·sign(v_k)  (per component; the same for torques and ω),
@@ -22,47 +23,37 @@ from .law import pair_stiffness, wall_stiffness
 from .state import SPHERE
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _damped(force, v, alpha):
-    if v > 0.0:
-        return force - alpha * abs(force)
-    if v < 0.0:
-        return force + alpha * abs(force)
-    return force
+    """F − α·|F|·sign(v), without branches (the sign of a velocity component is unpredictable)."""
+    sign = (1.0 if v > 0.0 else 0.0) - (1.0 if v < 0.0 else 0.0)
+    return force - sign * (alpha * abs(force))
 
 
 @njit(cache=True, inline="always")
-def _gather(p, pos, mass, adj_start, adj, f, c, mom, wall_start, wf, wc, wmom, gravity):
-    """Resultant force and torque on body p: gravity, then its contacts in the fixed adjacency order."""
-    fx = mass[p] * gravity[0]
-    fy = mass[p] * gravity[1]
-    fz = mass[p] * gravity[2]
-    tx = ty = tz = 0.0
-    xp, yp, zp = pos[p, 0], pos[p, 1], pos[p, 2]
-    for s in range(adj_start[p], adj_start[p + 1]):
-        e = adj[s]
-        sign = 1.0
-        if e < 0:
-            e = -e - 1
-            sign = -1.0
-        gx, gy, gz = sign * f[e, 0], sign * f[e, 1], sign * f[e, 2]
-        ax, ay, az = c[e, 0] - xp, c[e, 1] - yp, c[e, 2] - zp
-        fx += gx
-        fy += gy
-        fz += gz
-        tx += ay * gz - az * gy + sign * mom[e, 0]
-        ty += az * gx - ax * gz + sign * mom[e, 1]
-        tz += ax * gy - ay * gx + sign * mom[e, 2]
-    for e in range(wall_start[p], wall_start[p + 1]):
-        gx, gy, gz = wf[e, 0], wf[e, 1], wf[e, 2]
-        ax, ay, az = wc[e, 0] - xp, wc[e, 1] - yp, wc[e, 2] - zp
-        fx += gx
-        fy += gy
-        fz += gz
-        tx += ay * gz - az * gy + wmom[e, 0]
-        ty += az * gx - ax * gz + wmom[e, 1]
-        tz += ax * gy - ay * gx + wmom[e, 2]
+def _gather(p, force, torque, back_start, back, f, tj):
+    """Resultant force and torque on body p: what the interaction kernel summed on it (gravity, its
+    first-body rows, its wall rows), then the reactions of the rows where it is second, in row order."""
+    fx, fy, fz = force[p, 0], force[p, 1], force[p, 2]
+    tx, ty, tz = torque[p, 0], torque[p, 1], torque[p, 2]
+    for s in range(back_start[p], back_start[p + 1]):
+        e = back[s]
+        fx -= f[e, 0]
+        fy -= f[e, 1]
+        fz -= f[e, 2]
+        tx += tj[e, 0]
+        ty += tj[e, 1]
+        tz += tj[e, 2]
     return fx, fy, fz, tx, ty, tz
+
+
+@njit(cache=True, parallel=True)
+def gather(force, torque, back_start, back, f, tj):
+    """Complete ``force``/``torque`` with the second-body reactions, without moving the bodies."""
+    for p in prange(force.shape[0]):
+        fx, fy, fz, tx, ty, tz = _gather(p, force, torque, back_start, back, f, tj)
+        force[p, 0], force[p, 1], force[p, 2] = fx, fy, fz
+        torque[p, 0], torque[p, 1], torque[p, 2] = tx, ty, tz
 
 
 @njit(cache=True, inline="always")
@@ -86,16 +77,15 @@ def _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_
 
 
 @njit(cache=True, parallel=True)
-def advance(pos, vel, omega, quat, force, torque, mass, inertia, mass_scale,
-            adj_start, adj, f, c, mom, wall_start, wf, wc, wmom,
-            gravity, alpha, dt, ref_pos, move_limit2):
+def advance(pos, vel, omega, quat, force, torque, mass, inertia, mass_scale, back_start, back, f, tj,
+            alpha, dt, ref_pos, move_limit2):
     """One step for every sphere. Returns (bodies moved farther than sqrt(move_limit2) from ``ref_pos``,
     bodies with a non-finite state)."""
     n = pos.shape[0]
     n_moved = 0
     n_nonfinite = 0
     for p in prange(n):
-        fx, fy, fz, tx, ty, tz = _gather(p, pos, mass, adj_start, adj, f, c, mom, wall_start, wf, wc, wmom, gravity)
+        fx, fy, fz, tx, ty, tz = _gather(p, force, torque, back_start, back, f, tj)
         torque[p, 0], torque[p, 1], torque[p, 2] = tx, ty, tz
         ii = dt / (mass_scale[p] * inertia[p, 0])
         wx = omega[p, 0] + _damped(tx, omega[p, 0], alpha) * ii
@@ -110,8 +100,8 @@ def advance(pos, vel, omega, quat, force, torque, mass, inertia, mass_scale,
         nx = qx + h * (wx * qw + wy * qz - wz * qy)
         ny = qy + h * (wy * qw + wz * qx - wx * qz)
         nz = qz + h * (wz * qw + wx * qy - wy * qx)
-        qn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-        quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3] = nw / qn, nx / qn, ny / qn, nz / qn
+        qn = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3] = nw * qn, nx * qn, ny * qn, nz * qn
         if moved:
             n_moved += 1
         if bad or not math.isfinite(wx + wy + wz):
@@ -150,9 +140,8 @@ def rotate(q0, q1, q2, q3, x, y, z, sign):
 
 
 @njit(cache=True, parallel=True)
-def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, mass_scale,
-                  adj_start, adj, f, c, mom, wall_start, wf, wc, wmom,
-                  gravity, alpha, dt, ref_pos, move_limit2):
+def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, mass_scale, back_start, back, f, tj,
+                  alpha, dt, ref_pos, move_limit2):
     """One step for every rigid body with a full inertia tensor (principal moments ``inertia`` in the
     body frame). Translation as for spheres. Rotation: the world angular momentum takes the damped
     torque kick, L(t+dt/2) = L(t−dt/2) + dt·(T + T_d), then the free rotation over dt is the symmetric
@@ -163,7 +152,7 @@ def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, m
     n_moved = 0
     n_nonfinite = 0
     for p in prange(n):
-        fx, fy, fz, tx, ty, tz = _gather(p, pos, mass, adj_start, adj, f, c, mom, wall_start, wf, wc, wmom, gravity)
+        fx, fy, fz, tx, ty, tz = _gather(p, force, torque, back_start, back, f, tj)
         torque[p, 0], torque[p, 1], torque[p, 2] = tx, ty, tz
         lx = angmom[p, 0] + _damped(tx, omega[p, 0], alpha) * dt
         ly = angmom[p, 1] + _damped(ty, omega[p, 1], alpha) * dt

@@ -45,17 +45,18 @@ class ContactLaw:
         check_number("mu_r", self.mu_r, 0.0, None)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined: the blocked sphere law stays vectorisable
 def pair_stiffness(emod, kn_ks, r1, r2):
     """Kn, Ks, Kr and Rm of a sphere pair (Eqs. 3, 6, 7)."""
     r = min(r1, r2)
-    kn = emod * math.pi * r * r / (r1 + r2)  # Eq. 3
+    inv = 1.0 / (r1 + r2)
+    kn = emod * math.pi * r * r * inv  # Eq. 3
     ks = kn / kn_ks
-    rm = r1 * r2 / (r1 + r2)  # Eq. 7
+    rm = r1 * r2 * inv  # Eq. 7
     return kn, ks, ks * rm * rm, rm  # Eq. 6
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wall_stiffness(emod, kn_ks, r):
     """Kn, Ks, Kr and Rm of a sphere against a wall (R2 → ∞, deformable length R: Kn = Emod·π·R)."""
     kn = emod * math.pi * r
@@ -63,49 +64,45 @@ def wall_stiffness(emod, kn_ks, r):
     return kn, ks, ks * r * r, r
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def carry_history(hx, hy, hz, nx, ny, nz, spin):
     """Carry a tangential history vector into the current contact frame.
 
     Turns it about the normal by the pair's mean spin angle ``spin`` (rad), projects it on the current
     tangent plane and restores its magnitude, so that a rigid rotation of the pair leaves |fs| and |M|
-    unchanged (objectivity).
+    unchanged (objectivity). Written without branches, like the rest of the law, so that a loop over
+    contacts compiles to SIMD code.
     """
     mag2 = hx * hx + hy * hy + hz * hz
-    if mag2 == 0.0:
-        return 0.0, 0.0, 0.0
-    hx, hy, hz = (hx + spin * (ny * hz - nz * hy),
-                  hy + spin * (nz * hx - nx * hz),
-                  hz + spin * (nx * hy - ny * hx))
-    d = hx * nx + hy * ny + hz * nz
-    hx -= d * nx
-    hy -= d * ny
-    hz -= d * nz
-    m2 = hx * hx + hy * hy + hz * hz
-    if m2 == 0.0:
-        return 0.0, 0.0, 0.0
-    s = math.sqrt(mag2 / m2)
-    return hx * s, hy * s, hz * s
+    ax = hx + spin * (ny * hz - nz * hy)
+    ay = hy + spin * (nz * hx - nx * hz)
+    az = hz + spin * (nx * hy - ny * hx)
+    d = ax * nx + ay * ny + az * nz
+    ax -= d * nx
+    ay -= d * ny
+    az -= d * nz
+    m2 = ax * ax + ay * ay + az * az
+    s = math.sqrt(mag2 / m2) if m2 > 0.0 else 0.0
+    return ax * s, ay * s, az * s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cap(hx, hy, hz, limit):
     """Scale a vector back onto the sphere of radius ``limit`` when it lies outside (slip)."""
     m2 = hx * hx + hy * hy + hz * hz
-    if m2 > limit * limit:
-        s = limit / math.sqrt(m2)
-        return hx * s, hy * s, hz * s
-    return hx, hy, hz
+    s = limit / math.sqrt(m2) if m2 > limit * limit else 1.0
+    return hx * s, hy * s, hz * s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def linear_rolling(kn, ks, kr, rm, mu, mu_r, overlap, nx, ny, nz, dvx, dvy, dvz, dwx, dwy, dwz, spin, dt,
                    fsx, fsy, fsz, mx, my, mz):
     """One step of the law for one contact.
 
     dv : relative velocity at the contact point, m/s; dw : relative angular velocity, rad/s;
     spin : mean spin of the pair about n times dt, rad; fs, m : history at the start of the step.
-    Returns (force on body 1 [3], new fs [3], new m [3]).
+    Returns the force on body 1, the new fs and the new m, flat (9 floats: a flat tuple keeps Numba's
+    parallel array analysis happy once inlined); m = 0 when kr = 0 or μr = 0.
     """
     fn = kn * overlap  # Eq. 2, magnitude (compression)
     fsx, fsy, fsz = carry_history(fsx, fsy, fsz, nx, ny, nz, spin)
@@ -114,13 +111,11 @@ def linear_rolling(kn, ks, kr, rm, mu, mu_r, overlap, nx, ny, nz, dvx, dvy, dvz,
     fsy += ks * (dvy - vn * ny) * dt
     fsz += ks * (dvz - vn * nz) * dt
     fsx, fsy, fsz = cap(fsx, fsy, fsz, mu * fn)  # Eq. 5
-    if kr > 0.0 and mu_r > 0.0:
-        mx, my, mz = carry_history(mx, my, mz, nx, ny, nz, spin)
-        wn = dwx * nx + dwy * ny + dwz * nz
-        mx += kr * (dwx - wn * nx) * dt  # Eqs. 8–9: bend increment only, twist removed
-        my += kr * (dwy - wn * ny) * dt
-        mz += kr * (dwz - wn * nz) * dt
-        mx, my, mz = cap(mx, my, mz, mu_r * fn * rm)  # Eq. 8 bound
-    else:
-        mx = my = mz = 0.0
-    return (-fn * nx + fsx, -fn * ny + fsy, -fn * nz + fsz), (fsx, fsy, fsz), (mx, my, mz)
+    mx, my, mz = carry_history(mx, my, mz, nx, ny, nz, spin)
+    wn = dwx * nx + dwy * ny + dwz * nz
+    mx += kr * (dwx - wn * nx) * dt  # Eqs. 8–9: bend increment only, twist removed
+    my += kr * (dwy - wn * ny) * dt
+    mz += kr * (dwz - wn * nz) * dt
+    mx, my, mz = cap(mx, my, mz, mu_r * fn * rm)  # Eq. 8 bound
+    on = 1.0 if kr > 0.0 and mu_r > 0.0 else 0.0  # rolling resistance off: no moment
+    return -fn * nx + fsx, -fn * ny + fsy, -fn * nz + fsz, fsx, fsy, fsz, on * mx, on * my, on * mz

@@ -259,7 +259,7 @@ def scale_to_box(sim: Simulation, target=PAPER_BOX) -> float:
     p.inertia *= s**5
     for forces in (c.fs, c.wfs, c.f, c.wf, p.force, w.force):  # Kn ∝ r and δ ∝ r: forces ∝ s²
         forces *= s**2
-    for moments in (c.mom, c.wmom, p.torque):
+    for moments in (c.mom, c.wmom, c.tj, p.torque):
         moments *= s**3
     w.stiffness *= s
     c.wkn *= s

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from . import interaction, measure
 from .broadphase import default_skin
 from .contacts import ContactStore
-from .integrator import advance, advance_rigid, body_timesteps
+from .integrator import advance, advance_rigid, body_timesteps, gather
 from .law import ContactLaw
 from .shapes.table import ShapeTable
 from .state import POLYHEDRON, SPHERE, Particles
@@ -82,6 +83,7 @@ class Simulation:
         if particles.n == 0:
             raise ValueError("particles: 0 bodies; a simulation needs at least one")
         self.contacts = ContactStore.empty(particles.n, cached=self.rigid)
+        self._scratch = np.zeros((numba.config.NUMBA_NUM_THREADS, interaction.SLOTS * interaction.BLOCK))
         self.step_count = 0
         self.time = 0.0
         self.rebuilds = 0
@@ -209,19 +211,17 @@ class Simulation:
             self.rebuild()
         elif self._needs_wall_rebuild:
             self._rebuild_walls()
-        bad, worst = self._contact_forces(c.fs, c.mom, c.wfs, c.wmom)
-        if bad:
-            self._fail_overlap(worst)
+        if self._contact_forces(c.fs, c.mom, c.wfs, c.wmom):
+            self._fail_overlap()
+        limit2 = 0.25 * self.skin * self.skin
         if self.rigid:
             moved, nonfinite = advance_rigid(p.pos, p.vel, p.omega, p.angmom, p.quat, p.force, p.torque, p.mass,
-                                             p.inertia, p.mass_scale, c.adj_start, c.adj, c.f, c.c, c.mom,
-                                             c.wall_start, c.wf, c.wc, c.wmom, self.gravity, self.damping, self.dt,
-                                             self._ref_pos, 0.25 * self.skin * self.skin)
+                                             p.inertia, p.mass_scale, c.back_start, c.back, c.f, c.tj, self.damping,
+                                             self.dt, self._ref_pos, limit2)
         else:
             moved, nonfinite = advance(p.pos, p.vel, p.omega, p.quat, p.force, p.torque, p.mass, p.inertia,
-                                       p.mass_scale, c.adj_start, c.adj, c.f, c.c, c.mom, c.wall_start, c.wf, c.wc,
-                                       c.wmom, self.gravity, self.damping, self.dt, self._ref_pos,
-                                       0.25 * self.skin * self.skin)
+                                       p.mass_scale, c.back_start, c.back, c.f, c.tj, self.damping, self.dt,
+                                       self._ref_pos, limit2)
         w.advance(self.dt)
         self.step_count += 1
         self.time += self.dt
@@ -235,44 +235,44 @@ class Simulation:
             # that the outputs of this one stay readable by the measurements
 
     def evaluate_forces(self) -> None:
-        """Fill the force outputs (``contacts.f``, ``contacts.c``, the wall totals) for the current state
-        without advancing it: the contact history is left as it is. For bodies at rest these are the
-        forces the next step computes, so that a sample read from a file can be measured before it moves."""
-        c = self.contacts
+        """Fill the force outputs (``contacts.f``, the wall rows, the wall totals, the bodies' resultant
+        ``force`` and ``torque``) for the current state without advancing it: the contact history is left
+        as it is. For bodies at rest these are the forces the next step computes, so that a sample read
+        from a file can be measured before it moves."""
+        p, c = self.particles, self.contacts
         failures = self.narrow_failures
         self._contact_forces(c.fs.copy(), c.mom.copy(), c.wfs.copy(), c.wmom.copy(),
                              (c.nrm.copy(), c.hint.copy(), np.zeros_like(c.gap), c.whint.copy()))
+        gather(p.force, p.torque, c.back_start, c.back, c.f, c.tj)
         self.narrow_failures = failures
 
-    def _contact_forces(self, fs, mom, wfs, wmom, cache=None) -> tuple[bool, float]:
-        """Interaction loops (one per pair kind) and wall totals with the history arrays given (updated in
-        place); returns whether a contact overlaps beyond max_overlap, and the worst overlap ratio.
+    def _contact_forces(self, fs, mom, wfs, wmom, cache=None) -> bool:
+        """Interaction kernel (one per body kind) and wall totals with the history arrays given (updated in
+        place); leaves each body's own share of its resultant in ``force``/``torque`` (the integrator
+        adds the reactions). Returns whether a contact overlaps beyond max_overlap.
         ``cache``: the polyhedra's warm-start arrays (nrm, hint, gap, whint), those of the store if None."""
         p, w, c, law = self.particles, self.walls, self.contacts, self.law
         if self.rigid:
             return self._polyhedron_forces(fs, mom, wfs, wmom, cache or (c.nrm, c.hint, c.gap, c.whint))
-        bad_pp, worst_pp = interaction.sphere_sphere(p.pos, p.vel, p.omega, p.radius, c.pi, c.pj, fs, mom, c.f, c.c,
-                                                     law.emod, law.kn_ks, law.mu, law.mu_r, self.dt, self.max_overlap)
-        bad_pw, worst_pw = interaction.sphere_wall(p.pos, p.vel, p.omega, p.radius, c.wp, c.ww, wfs, wmom, c.wf, c.wc,
-                                                   c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r, law.emod, law.kn_ks,
-                                                   self.dt, self.max_overlap)
+        bad = interaction.sphere_forces(
+            p.pos, p.vel, p.omega, p.radius, p.mass, self.gravity, c.pi, c.pj, c.row_start, fs, mom, c.f, c.tj,
+            c.wall_start, c.wp, c.ww, wfs, wmom, c.wf, c.wc, c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r, law.emod,
+            law.kn_ks, law.mu, law.mu_r, self.dt, self.max_overlap, p.force, p.torque,
+            self._scratch[:numba.get_num_threads()])
         interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
-        return bool(bad_pp or bad_pw), max(worst_pp, worst_pw)
+        return bool(bad)
 
-    def _polyhedron_forces(self, fs, mom, wfs, wmom, cache) -> tuple[bool, float]:
+    def _polyhedron_forces(self, fs, mom, wfs, wmom, cache) -> bool:
         p, w, c, law, sh = self.particles, self.walls, self.contacts, self.law, self.shapes
         nrm, hint, gap, whint = cache
-        bad_pp, worst_pp, failed = interaction.polyhedron_polyhedron(
-            p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, sh.verts, sh.vstart, sh.nstart, sh.nbr,
-            sh.rounding, c.pi, c.pj, fs, mom, c.f, c.c, nrm, hint, gap, c.ov, c.cn, law.emod, law.kn_ks, law.mu, self.dt,
-            self.max_overlap, NARROW_TOL)
+        bad, failed = interaction.polyhedron_forces(
+            p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, p.mass, self.gravity, sh.verts, sh.vstart,
+            sh.nstart, sh.nbr, sh.rounding, c.pj, c.row_start, fs, mom, c.f, c.tj, c.c, nrm, hint, gap, c.ov, c.cn,
+            c.wall_start, c.ww, wfs, wmom, c.wf, c.wc, c.wkn, whint, c.wov, w.point, w.normal, w.vel, w.mu,
+            law.emod, law.kn_ks, law.mu, self.dt, self.max_overlap, NARROW_TOL, p.force, p.torque)
         self.narrow_failures += int(failed)
-        bad_pw, worst_pw = interaction.polyhedron_wall(
-            p.pos, p.vel, p.omega, p.quat, p.size, p.shape, sh.verts, sh.vstart, sh.nstart, sh.nbr, sh.rounding,
-            c.wp, c.ww, wfs, wmom, c.wf, c.wc, c.wkn, whint, c.wov, w.point, w.normal, w.vel, w.mu, law.emod,
-            law.kn_ks, self.dt, self.max_overlap)
         interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
-        return bool(bad_pp or bad_pw), max(worst_pp, worst_pw)
+        return bool(bad)
 
     def run(self, steps: int, callback=None, every: int = 1) -> None:
         """Advance ``steps`` steps; ``callback(sim)`` is called every ``every`` steps."""
@@ -284,10 +284,11 @@ class Simulation:
                 callback(self)
 
     # -- diagnosis ---------------------------------------------------------------------------------
-    def _fail_overlap(self, worst: float) -> None:
+    def _fail_overlap(self) -> None:
         p, c = self.particles, self.contacts
         ratio_pp = measure.pair_overlap_ratios(self)[1]
         ratio_pw = measure.wall_overlap_ratios(self)
+        worst = float(max(ratio_pp.max(initial=0.0), ratio_pw.max(initial=0.0)))
         if ratio_pp.size and (not ratio_pw.size or ratio_pp.max() >= ratio_pw.max()):
             k = int(np.argmax(ratio_pp))
             bodies = (int(p.id[c.pi[k]]), int(p.id[c.pj[k]]))
