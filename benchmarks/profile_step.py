@@ -113,7 +113,7 @@ def kernel_times(sim, steps: int, rounds: int) -> dict:
                     p.pos, p.vel, p.omega, p.radius, p.mass, sim.gravity, c.pi, c.pj, c.row_start, c.fs, c.mom, c.f,
                     c.tj, c.wall_start, c.wp, c.ww, c.wfs, c.wmom, c.wf, c.wc, c.wkn, w.point, w.normal, w.vel, w.mu,
                     w.mu_r, sim.law.emod, sim.law.kn_ks, sim.law.mu, sim.law.mu_r, sim.dt, sim.max_overlap, p.force,
-                    p.torque, sim._scratch[:numba.get_num_threads()])
+                    p.torque, sim._scratch)
             t1 = pc()
             interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
             t2 = pc()

@@ -38,40 +38,45 @@ def _bin(pos, cell, lo, dims):
     return cid, count, order
 
 
-@njit(cache=True)
-def _scan(p, pos, radius, skin, cid, start, order, dims, out, base):
-    """Count (out is None-like when base < 0) or write the neighbours j > p of body p."""
+@njit(cache=True, inline="always")
+def _scan(p, pos, radius, skin, cid, start, order, spos, dims, out, base):
+    """Count (base < 0) or write from ``out[base]`` on the neighbours j > p of body p. ``spos`` [n, 4]
+    holds x, y, z, r in cell order, so that the candidates of a cell are read contiguously."""
     c = cid[p]
     cz = c % dims[2]
     cy = (c // dims[2]) % dims[1]
     cx = c // (dims[1] * dims[2])
+    xp, yp, zp, rp = pos[p, 0], pos[p, 1], pos[p, 2], radius[p]
     k = 0
     for ix in range(max(cx - 1, 0), min(cx + 2, dims[0])):
         for iy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
             for iz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
                 cc = (ix * dims[1] + iy) * dims[2] + iz
                 for s in range(start[cc], start[cc + 1]):
-                    q = order[s]
-                    if q <= p:
-                        continue
-                    dx = pos[q, 0] - pos[p, 0]
-                    dy = pos[q, 1] - pos[p, 1]
-                    dz = pos[q, 2] - pos[p, 2]
-                    rr = radius[p] + radius[q] + skin
+                    dx = spos[s, 0] - xp
+                    dy = spos[s, 1] - yp
+                    dz = spos[s, 2] - zp
+                    rr = rp + spos[s, 3] + skin
                     if dx * dx + dy * dy + dz * dz < rr * rr:
-                        if base >= 0:
-                            out[base + k] = q
-                        k += 1
+                        q = order[s]
+                        if q > p:
+                            if base >= 0:
+                                out[base + k] = q
+                            k += 1
     return k
 
 
 @njit(cache=True, parallel=True)
 def _pairs(pos, radius, skin, cid, start, order, dims):
     n = pos.shape[0]
+    spos = np.empty((n, 4))
+    for s in prange(n):
+        q = order[s]
+        spos[s, 0], spos[s, 1], spos[s, 2], spos[s, 3] = pos[q, 0], pos[q, 1], pos[q, 2], radius[q]
     counts = np.zeros(n + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int32)
     for p in prange(n):
-        counts[p + 1] = _scan(p, pos, radius, skin, cid, start, order, dims, dummy, -1)
+        counts[p + 1] = _scan(p, pos, radius, skin, cid, start, order, spos, dims, dummy, -1)
     for p in range(n):
         counts[p + 1] += counts[p]
     pj = np.empty(counts[n], dtype=np.int32)
@@ -79,7 +84,7 @@ def _pairs(pos, radius, skin, cid, start, order, dims):
     for p in prange(n):
         b = counts[p]
         e = counts[p + 1]
-        _scan(p, pos, radius, skin, cid, start, order, dims, pj, b)
+        _scan(p, pos, radius, skin, cid, start, order, spos, dims, pj, b)
         for s in range(b, e):  # canonical order: ascending j (insertion sort, a handful of entries)
             pi[s] = p
             v = pj[s]

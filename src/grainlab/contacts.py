@@ -92,12 +92,12 @@ class ContactStore:
         if self.cached:
             fs, mom, self.nrm, self.hint = _carry(
                 self.pi, self.pj, [self.fs, self.mom, self.nrm, self.hint],
-                [_zeros3(m), _zeros3(m), _zeros3(m), np.full((m, 2), -1, np.int64)], pi, pj, n)
+                [_zeros3(m), _zeros3(m), _zeros3(m), np.full((m, 2), -1, np.int64)], pi, pj)
             self.gap = np.zeros(m)  # bodies may have been resized since (growth compaction): query afresh
             self.ov = np.zeros(m)
             self.cn = _zeros3(m)
         else:
-            fs, mom = _carry(self.pi, self.pj, [self.fs, self.mom], [_zeros3(m), _zeros3(m)], pi, pj, n)
+            fs, mom = _carry(self.pi, self.pj, [self.fs, self.mom], [_zeros3(m), _zeros3(m)], pi, pj)
         self.pi, self.pj, self.fs, self.mom = pi, pj, fs, mom
         self.f, self.tj = _zeros3(m), _zeros3(m)  # outputs: refilled by the next step
         self.c = _zeros3(m if self.cached else 0)
@@ -111,30 +111,49 @@ class ContactStore:
         n = pos.shape[0]
         self.wf = self.wc = self.wkn = None
         wp, ww = wall_pairs(pos, radius, 2.0 * skin, wall_point, wall_normal)
-        nw = wall_point.shape[0]
         m = wp.shape[0]
         if self.cached:
             self.wfs, self.wmom, self.whint = _carry(self.wp, self.ww, [self.wfs, self.wmom, self.whint],
-                                                     [_zeros3(m), _zeros3(m), np.full(m, -1, np.int64)], wp, ww, nw)
+                                                     [_zeros3(m), _zeros3(m), np.full(m, -1, np.int64)], wp, ww)
             self.wov = np.zeros(m)
         else:
-            self.wfs, self.wmom = _carry(self.wp, self.ww, [self.wfs, self.wmom], [_zeros3(m), _zeros3(m)], wp, ww, nw)
+            self.wfs, self.wmom = _carry(self.wp, self.ww, [self.wfs, self.wmom], [_zeros3(m), _zeros3(m)], wp, ww)
         self.wp, self.ww = wp, ww
         self.wf, self.wc, self.wkn = _zeros3(wp.shape[0]), _zeros3(wp.shape[0]), np.zeros(wp.shape[0])
         self.wall_start = np.searchsorted(wp, np.arange(n + 1)).astype(np.int64)
 
 
-def _carry(old_a, old_b, old_rows, new_rows, a, b, nb):
+def _carry(old_a, old_b, old_rows, new_rows, a, b):
     """Rows of the new list (a, b) (``new_rows``, filled with their defaults), copied from ``old_rows``
-    where the key (a, b) matches."""
+    where the key (a, b) matches. Both lists are sorted by (a, b): one merge walk, O(m)."""
     if old_a.shape[0] and a.shape[0]:
-        old_key = old_a.astype(np.int64) * nb + old_b
-        key = a.astype(np.int64) * nb + b
-        k = np.minimum(np.searchsorted(old_key, key), old_key.shape[0] - 1)
-        hit = old_key[k] == key
+        src = _match(old_a, old_b, a, b)
         for old, new in zip(old_rows, new_rows):
-            new[hit] = old[k[hit]]
+            _copy_rows(old.reshape(old.shape[0], -1), new.reshape(new.shape[0], -1), src)
     return new_rows
+
+
+@njit(cache=True)
+def _match(old_a, old_b, a, b):
+    """For each row k of the new list, the row of the same key in the old list, or −1."""
+    m = a.shape[0]
+    mo = old_a.shape[0]
+    src = np.full(m, -1, np.int64)
+    q = 0
+    for k in range(m):
+        while q < mo and (old_a[q] < a[k] or (old_a[q] == a[k] and old_b[q] < b[k])):
+            q += 1
+        if q < mo and old_a[q] == a[k] and old_b[q] == b[k]:
+            src[k] = q
+    return src
+
+
+@njit(cache=True)
+def _copy_rows(old, new, src):
+    for k in range(src.shape[0]):
+        if src[k] >= 0:
+            for col in range(old.shape[1]):
+                new[k, col] = old[src[k], col]
 
 
 @njit(cache=True)

@@ -50,8 +50,8 @@ def _moment(ax, ay, az, fo, mn):
 # scatters the results to the rows and the bodies. Slot indices are compile-time constants.
 BLOCK = 64
 (_DX, _DY, _DZ, _RI, _RJ, _VX, _VY, _VZ, _WIX, _WIY, _WIZ, _WJX, _WJY, _WJZ, _HX, _HY, _HZ, _MX, _MY, _MZ,
- _FX, _FY, _FZ, _TIX, _TIY, _TIZ, _TJX, _TJY, _TJZ) = range(29)
-SLOTS = 29
+ _FX, _FY, _FZ, _TIX, _TIY, _TIZ, _TJX, _TJY, _TJZ, _ROW) = range(30)
+SLOTS = 30  # _ROW: the row of each block entry (a double holds any row index exactly)
 # wall rows reuse the slots: normal, radius, overlap, velocity at the contact point, −ω, spin, μ, μr
 _NX, _NY, _NZ, _R, _OV, _SPIN, _MU, _MUR = _DX, _DY, _DZ, _RI, _RJ, _WJX, _WJY, _WJZ
 
@@ -134,18 +134,27 @@ def _wall_block(buf, count, emod, kn_ks, dt):
 @njit(cache=True, inline="always")
 def _sphere_pairs(k0, k1, pos, vel, omega, radius, pi, pj, fs, mom, f, tj, emod, kn_ks, mu, mu_r, dt, max_overlap,
                   force, torque, buf):
-    """Pair rows k0…k1−1 (normal from body 1 to body 2), block by block; adds each row's force and
-    torque on its first body to ``force``/``torque`` in row order. Returns the rows beyond max_overlap."""
+    """Pair rows k0…k1−1 (normal from body 1 to body 2): rows apart are cleared at once, touching ones
+    go through the law block by block; adds each row's force and torque on its first body to
+    ``force``/``torque`` in row order. Returns the rows beyond max_overlap."""
     pair_bad = 0
-    for b in range(k0, k1, BLOCK):
-        count = min(BLOCK, k1 - b)
-        for t in range(count):  # gather
-            k = b + t
+    k = k0
+    while k < k1:
+        count = 0
+        while k < k1 and count < BLOCK:  # gather the next BLOCK touching rows
             i = pi[k]
             j = pj[k]
-            buf[_DX * BLOCK + t] = pos[j, 0] - pos[i, 0]
-            buf[_DY * BLOCK + t] = pos[j, 1] - pos[i, 1]
-            buf[_DZ * BLOCK + t] = pos[j, 2] - pos[i, 2]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            rs = radius[i] + radius[j]
+            if dx * dx + dy * dy + dz * dz >= rs * rs:
+                _open_row(k, fs, mom, f, tj)
+                k += 1
+                continue
+            t = count
+            buf[_ROW * BLOCK + t] = k
+            buf[_DX * BLOCK + t], buf[_DY * BLOCK + t], buf[_DZ * BLOCK + t] = dx, dy, dz
             buf[_RI * BLOCK + t] = radius[i]
             buf[_RJ * BLOCK + t] = radius[j]
             buf[_VX * BLOCK + t] = vel[j, 0] - vel[i, 0]
@@ -155,16 +164,18 @@ def _sphere_pairs(k0, k1, pos, vel, omega, radius, pi, pj, fs, mom, f, tj, emod,
             buf[_WJX * BLOCK + t], buf[_WJY * BLOCK + t], buf[_WJZ * BLOCK + t] = omega[j, 0], omega[j, 1], omega[j, 2]
             buf[_HX * BLOCK + t], buf[_HY * BLOCK + t], buf[_HZ * BLOCK + t] = fs[k, 0], fs[k, 1], fs[k, 2]
             buf[_MX * BLOCK + t], buf[_MY * BLOCK + t], buf[_MZ * BLOCK + t] = mom[k, 0], mom[k, 1], mom[k, 2]
+            count += 1
+            k += 1
         pair_bad += _sphere_block(buf, count, emod, kn_ks, mu, mu_r, dt, max_overlap)
         for t in range(count):  # scatter
-            k = b + t
-            i = pi[k]
+            r = int(buf[_ROW * BLOCK + t])
+            i = pi[r]
             for a in range(3):
                 fo = buf[(_FX + a) * BLOCK + t]
-                f[k, a] = fo
-                fs[k, a] = buf[(_HX + a) * BLOCK + t]
-                mom[k, a] = buf[(_MX + a) * BLOCK + t]
-                tj[k, a] = buf[(_TJX + a) * BLOCK + t]
+                f[r, a] = fo
+                fs[r, a] = buf[(_HX + a) * BLOCK + t]
+                mom[r, a] = buf[(_MX + a) * BLOCK + t]
+                tj[r, a] = buf[(_TJX + a) * BLOCK + t]
                 force[i, a] += fo
                 torque[i, a] += buf[(_TIX + a) * BLOCK + t]
     return pair_bad
@@ -176,7 +187,8 @@ def sphere_forces(pos, vel, omega, radius, mass, gravity, pi, pj, row_start, fs,
                   emod, kn_ks, mu, mu_r, dt, max_overlap, force, torque, scratch):
     """Spheres: gravity, pair rows (normal from i to j), then wall rows (normal from the sphere into the
     wall). The bodies are cut into one contiguous range per row of ``scratch`` [parts, SLOTS·BLOCK]
-    (one per thread), each with its block buffer; a body's sum runs in the same order whatever the cut."""
+    (``parts`` = Numba's thread pool size, whatever the number of threads in use), each with its block
+    buffer; a body's sum runs in the same order whichever thread takes its range."""
     n = pos.shape[0]
     parts = scratch.shape[0]
     n_bad = 0

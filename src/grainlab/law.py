@@ -51,7 +51,7 @@ def pair_stiffness(emod, kn_ks, r1, r2):
     r = min(r1, r2)
     inv = 1.0 / (r1 + r2)
     kn = emod * math.pi * r * r * inv  # Eq. 3
-    ks = kn / kn_ks
+    ks = kn * (1.0 / kn_ks)  # the reciprocal is loop-invariant: one division per loop, not per contact
     rm = r1 * r2 * inv  # Eq. 7
     return kn, ks, ks * rm * rm, rm  # Eq. 6
 

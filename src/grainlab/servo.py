@@ -14,10 +14,11 @@ without contacts moves at v_max towards the bodies.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .measure import wall_stress
 from .validate import check_number
-from .walls import Walls, box_face_areas
+from .walls import Walls
 
 
 class StressServo:
@@ -42,12 +43,34 @@ class StressServo:
 
     def update(self, dt: float) -> None:
         w = self.walls
-        sigma = wall_stress(w)[self.index]
-        area = box_face_areas(w)[self.index]
-        k = w.stiffness[self.index]
-        loaded = k > 0.0
-        prop = self.gain * (self.target - sigma) * area / np.where(loaded, k, 1.0) / dt
-        self.v_i = np.where(loaded, np.clip(self.v_i + self.integral * prop, -self.vmax, self.vmax), 0.0)
-        speed = np.clip(np.where(loaded, self.v_i + prop, self.vmax), -self.vmax, self.vmax)
-        w.vel[self.index] = speed[:, None] * w.normal[self.index]
+        lo, hi = w.box_index()
+        _servo(w.force, w.normal, w.point, lo, hi, self.index, self.target, w.stiffness, self.gain, self.integral,
+               self.vmax, self.v_i, w.vel, dt)
+
+
+@njit(cache=True)
+def _servo(force, normal, point, lo, hi, index, target, stiffness, gain, integral, vmax, v_i, vel, dt):
+    """The rule of the module docstring for each controlled wall of an axis-aligned box, in place on
+    ``v_i`` and ``vel`` (compiled: it runs every step, and a dozen NumPy calls on six walls cost more
+    than the arithmetic)."""
+    e0 = point[hi[0], 0] - point[lo[0], 0]
+    e1 = point[hi[1], 1] - point[lo[1], 1]
+    e2 = point[hi[2], 2] - point[lo[2], 2]
+    for q in range(index.shape[0]):
+        w = index[q]
+        axis = 0
+        for a in range(1, 3):
+            if abs(normal[w, a]) > abs(normal[w, axis]):
+                axis = a
+        area = e1 * e2 if axis == 0 else (e0 * e2 if axis == 1 else e0 * e1)
+        sigma = -(force[w, 0] * normal[w, 0] + force[w, 1] * normal[w, 1] + force[w, 2] * normal[w, 2]) / area
+        if stiffness[w] > 0.0:
+            prop = gain * (target[q] - sigma) * area / stiffness[w] / dt
+            v_i[q] = min(max(v_i[q] + integral * prop, -vmax), vmax)
+            speed = min(max(v_i[q] + prop, -vmax), vmax)
+        else:  # no contact: towards the bodies at the cap
+            v_i[q] = 0.0
+            speed = vmax
+        for a in range(3):
+            vel[w, a] = speed * normal[w, a]
 

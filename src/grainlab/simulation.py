@@ -12,6 +12,7 @@ import math
 
 import numba
 import numpy as np
+from numba import njit
 
 from . import interaction, measure
 from .broadphase import default_skin
@@ -22,6 +23,16 @@ from .shapes.table import ShapeTable
 from .state import POLYHEDRON, SPHERE, Particles
 from .validate import check_number, check_vector
 from .walls import Walls, walls as make_walls
+
+
+@njit(cache=True)
+def _wall_shift(point, ref, normal):
+    """Largest normal displacement of a wall since ``ref``, m."""
+    out = 0.0
+    for w in range(point.shape[0]):
+        out = max(out, abs((point[w, 0] - ref[w, 0]) * normal[w, 0] + (point[w, 1] - ref[w, 1]) * normal[w, 1]
+                           + (point[w, 2] - ref[w, 2]) * normal[w, 2]))
+    return out
 
 
 class SimulationError(RuntimeError):
@@ -229,10 +240,8 @@ class Simulation:
             self._fail_nonfinite()
         if moved:
             self._needs_rebuild = True
-        elif w.n and np.any(w.vel):
-            shift = np.abs(np.einsum("ij,ij->i", w.point - self._ref_wall, w.normal)).max()
-            self._needs_wall_rebuild = bool(shift > 0.5 * self.skin)  # done at the start of the next step, so
-            # that the outputs of this one stay readable by the measurements
+        elif w.n:  # done at the start of the next step, so that this one's outputs stay readable
+            self._needs_wall_rebuild = _wall_shift(w.point, self._ref_wall, w.normal) > 0.5 * self.skin
 
     def evaluate_forces(self) -> None:
         """Fill the force outputs (``contacts.f``, the wall rows, the wall totals, the bodies' resultant
@@ -258,7 +267,7 @@ class Simulation:
             p.pos, p.vel, p.omega, p.radius, p.mass, self.gravity, c.pi, c.pj, c.row_start, fs, mom, c.f, c.tj,
             c.wall_start, c.wp, c.ww, wfs, wmom, c.wf, c.wc, c.wkn, w.point, w.normal, w.vel, w.mu, w.mu_r, law.emod,
             law.kn_ks, law.mu, law.mu_r, self.dt, self.max_overlap, p.force, p.torque,
-            self._scratch[:numba.get_num_threads()])
+            self._scratch)
         interaction.wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
         return bool(bad)
 

@@ -19,11 +19,37 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from . import measure
 from .servo import StressServo
 from .simulation import Simulation, SimulationError
 from .validate import check_number
+
+@njit(cache=True)
+def _set_axial(vel, lo, hi, v):
+    """The z walls close at ±v (m/s): the imposed axial strain rate."""
+    vel[lo[2], 0], vel[lo[2], 1], vel[lo[2], 2] = 0.0, 0.0, v
+    vel[hi[2], 0], vel[hi[2], 1], vel[hi[2], 2] = 0.0, 0.0, -v
+
+
+@njit(cache=True)
+def _constant_volume(vel, point, lo, hi, v, dt, volume0):
+    """Axial walls at ±v; lateral walls moved so that Lx·Ly·Lz stays V0 after this step, each of the two
+    walls of an axis taking half."""
+    _set_axial(vel, lo, hi, v)
+    ex = point[hi[0], 0] - point[lo[0], 0]
+    ey = point[hi[1], 1] - point[lo[1], 1]
+    lz = point[hi[2], 2] - point[lo[2], 2] - 2.0 * v * dt
+    scale = math.sqrt(volume0 / (lz * ex * ey))
+    for axis, e in ((0, ex), (1, ey)):
+        u = 0.5 * e * (scale - 1.0) / dt
+        for a in range(3):
+            vel[lo[axis], a] = 0.0
+            vel[hi[axis], a] = 0.0
+        vel[lo[axis], axis] = -u
+        vel[hi[axis], axis] = u
+
 
 PATHS = ("drained-compression", "drained-extension", "undrained-compression", "undrained-extension")
 COLUMNS = ("axial_strain", "volumetric_strain", "q_kPa", "p_kPa", "sigma1_kPa", "sigma2_kPa", "sigma3_kPa",
@@ -126,7 +152,9 @@ class Triaxial:
     # -- kinematics --------------------------------------------------------------------------------
     def axial_strain(self) -> float:
         """ε_a = (H0 − H) / H0, > 0 when the sample shortens."""
-        return float((self.ext0[2] - measure.box_extent(self.sim.walls)[2]) / self.ext0[2])
+        w = self.sim.walls
+        lo, hi = w.box_index()
+        return float((self.ext0[2] - (w.point[hi[2], 2] - w.point[lo[2], 2])) / self.ext0[2])
 
     def volumetric_strain(self) -> float:
         """ε_v = (V0 − V) / V0, > 0 in contraction."""
@@ -134,22 +162,13 @@ class Triaxial:
 
     def _drive(self) -> None:
         w, dt = self.sim.walls, self.sim.dt
+        lo, hi = w.box_index()
         v = 0.5 * self.sign * self.strain_rate * self.ext0[2]
-        w.vel[w.index("z-")] = [0.0, 0.0, v]
-        w.vel[w.index("z+")] = [0.0, 0.0, -v]
         if self.drained:
+            _set_axial(w.vel, lo, hi, v)
             self.servo.update(dt)
-            return
-        # constant volume: choose the lateral extent so that Lx·Ly·Lz stays V0 after this step
-        ext = measure.box_extent(w)
-        lz = ext[2] - 2.0 * v * dt
-        scale = math.sqrt(self.volume0 / (lz * ext[0] * ext[1]))
-        for axis, name in enumerate("xy"):
-            u = 0.5 * ext[axis] * (scale - 1.0) / dt  # each of the two walls takes half
-            w.vel[w.index(f"{name}-")] = 0.0
-            w.vel[w.index(f"{name}-"), axis] = -u
-            w.vel[w.index(f"{name}+")] = 0.0
-            w.vel[w.index(f"{name}+"), axis] = u
+        else:
+            _constant_volume(w.vel, w.point, lo, hi, v, dt, self.volume0)
 
     # -- recording ---------------------------------------------------------------------------------
     def record(self) -> tuple:

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .validate import check_number, check_vector
 
@@ -72,7 +73,14 @@ class Walls:
                                          "must be > 0")
 
     def advance(self, dt: float) -> None:
-        self.point += self.vel * dt
+        _move(self.point, self.vel, dt)
+
+
+@njit(cache=True)
+def _move(point, vel, dt):
+    for w in range(point.shape[0]):
+        for a in range(3):
+            point[w, a] += vel[w, a] * dt
 
 
 def walls(points, normals, names, vel=None, mu: float = 0.6, mu_r: float = 0.38) -> Walls:
