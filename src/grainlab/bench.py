@@ -88,8 +88,8 @@ def _save_packing(path, pos, radius, lo, hi, extra) -> None:
     os.replace(tmp, path)
 
 
-def tiled_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3):
-    """The packing of n = m³·n0 spheres (m tiles per axis, n0 ≥ 4 000) made of the n0-sphere benchmark
+def tiled_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3, min_base: int = 4000):
+    """The packing of n = m³·n0 spheres (m ≥ 2 tiles per axis, n0 ≥ ``min_base``) made of the n0-sphere benchmark
     packing and its mirror images: tile (i, j, k) is the packing reflected across the planes of every
     odd index. Across a seam each sphere faces its own mirror image, so the seam carries the contacts
     the wall carried (a sphere pressed by δ on the wall overlaps its image by 2δ, with the pair
@@ -97,8 +97,8 @@ def tiled_packing(n: int, seed: int = 1, r_min: float = 1e-3, p0: float = 400e3)
     hours here; this takes the 8 000-sphere packing (≈ 15 s) and seconds more. Z-ordered."""
     m = max(2, round((n / 8000) ** (1.0 / 3.0)))
     n0, rest = divmod(n, m**3)
-    if rest or n0 < 4000:
-        raise ValueError(f"--n = {n}: a tiled benchmark packing needs N = m³·n0 with n0 ≥ 4000 "
+    if rest or n0 < min_base:
+        raise ValueError(f"--n = {n}: a tiled benchmark packing needs N = m³·n0 with m = {m} and n0 ≥ {min_base} "
                          f"(for example 1000000 = 5³·8000)")
     pos0, r0, lo0, hi0, _ = bench_packing(n0, seed, r_min, p0)
     span = hi0 - lo0
