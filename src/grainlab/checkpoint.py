@@ -28,7 +28,7 @@ from .contacts import ContactStore
 from .law import ContactLaw
 from .servo import StressServo
 from .shapes.table import ShapeTable
-from .simulation import Simulation
+from .simulation import Simulation, block_scratch
 from .state import Particles
 from .triaxial import COLUMNS, History, Triaxial
 from .walls import Walls
@@ -39,7 +39,8 @@ NAME = "checkpoint.npz"
 PREVIOUS = "checkpoint-previous.npz"
 
 # attributes that reference another stored object (re-linked on restore) or are derived caches
-_LINKS = {"Simulation": ("particles", "walls", "contacts", "_law", "shapes"), "Triaxial": ("sim", "history", "servo"),
+_LINKS = {"Simulation": ("particles", "walls", "contacts", "_law", "shapes", "_scratch"),
+          "Triaxial": ("sim", "history", "servo"),
           "StressServo": ("walls",), "Walls": ("_box_index",)}
 _PLAIN = (bool, int, str, type(None))
 
@@ -109,6 +110,7 @@ def restore(arrays: dict, meta: dict):
     sim.contacts = _restore(ContactStore, "contacts", *args)
     sim._law = _restore(ContactLaw, "law", *args)
     sim.shapes = _restore(ShapeTable, "shapes", *args)
+    sim._scratch = block_scratch()  # sized for this machine's thread pool
     if meta["kind"] == "simulation":
         return sim, meta["driver"]
     tx = _restore(Triaxial, "triaxial", *args)

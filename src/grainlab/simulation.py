@@ -35,6 +35,12 @@ def _wall_shift(point, ref, normal):
     return out
 
 
+def block_scratch() -> np.ndarray:
+    """Per-thread buffers of the blocked sphere kernels [threads of Numba's pool, SLOTS·BLOCK]: the bodies
+    are cut into one range per row, which does not change any result (each body's sums keep their order)."""
+    return np.zeros((numba.config.NUMBA_NUM_THREADS, interaction.SLOTS * interaction.BLOCK))
+
+
 class SimulationError(RuntimeError):
     """A run stopped on a numerical blow-up; ``step``, ``bodies`` (ids) and ``cause`` say what and why."""
 
@@ -94,7 +100,7 @@ class Simulation:
         if particles.n == 0:
             raise ValueError("particles: 0 bodies; a simulation needs at least one")
         self.contacts = ContactStore.empty(particles.n, cached=self.rigid)
-        self._scratch = np.zeros((numba.config.NUMBA_NUM_THREADS, interaction.SLOTS * interaction.BLOCK))
+        self._scratch = block_scratch()
         self.step_count = 0
         self.time = 0.0
         self.rebuilds = 0
