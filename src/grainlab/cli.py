@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 from . import __version__
@@ -284,5 +285,18 @@ def main(argv=None) -> int:
     return 0
 
 
+def entry() -> None:
+    """The console command: :func:`main`, then exit with its status. A run stopped by a signal exits at
+    once with 128 + N, skipping the interpreter's finalisation: after a caught SIGTERM, under load, that
+    finalisation ended the process by SIGINT instead (exit −2) about once in two tries here; the cause was
+    not found, and everything the run writes is closed (and atomic) by then."""
+    code = main()
+    if code >= 128:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
