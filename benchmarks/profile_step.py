@@ -84,7 +84,7 @@ def step_bytes(sim) -> dict:
                  + nb(c.fs, c.f, c.tj, c.c, c.nrm, c.hint, c.gap, c.ov, c.cn, c.wfs, c.wf, c.wc, c.wkn, c.whint,
                       c.wov, p.force, p.torque) + nb(sim.shapes.verts, sim.shapes.nbr))
         integ = nb(p.force, p.torque, c.back_start, c.back, c.f, c.tj, p.pos, p.vel, p.angmom, p.quat, p.mass,
-                   p.inertia, p.mass_scale, sim._ref_pos) * 1 + nb(p.pos, p.vel, p.omega, p.angmom, p.quat, p.force,
+                   p.inertia, p.mass_scale, sim._ref_pos) + nb(p.pos, p.vel, p.omega, p.angmom, p.quat, p.force,
                                                                     p.torque)
     else:
         inter = (nb(p.pos, p.vel, p.omega, p.radius, p.mass, c.pi, c.pj, c.row_start, c.fs, c.mom, c.wp, c.ww,

@@ -53,14 +53,16 @@ BLOCK = 64
  _FX, _FY, _FZ, _TIX, _TIY, _TIZ, _TJX, _TJY, _TJZ, _ROW) = range(30)
 SLOTS = 30  # _ROW: the row of each block entry (a double holds any row index exactly)
 # wall rows reuse the slots: normal, radius, overlap, velocity at the contact point, −ω, spin, μ, μr
-_NX, _NY, _NZ, _R, _OV, _SPIN, _MU, _MUR = _DX, _DY, _DZ, _RI, _RJ, _WJX, _WJY, _WJZ
+# (in), and the contact's Kn (out)
+_NX, _NY, _NZ, _R, _OV, _SPIN, _MU, _MUR, _KN = _DX, _DY, _DZ, _RI, _RJ, _WJX, _WJY, _WJZ, _TJX
 
 
 @njit(cache=True, inline="always")
 def _sphere_block(buf, count, emod, kn_ks, mu, mu_r, dt, max_overlap):
     """The law (Eqs. 2–9) on ``count`` sphere pairs of the block: inputs in slots _DX…_MZ, results in
-    _FX…_TJZ (force on body 1, torques on bodies 1 and 2 about their centres, history in _HX…_MZ);
-    rows apart give zeros. Returns the rows whose overlap exceeds max_overlap × the smaller radius."""
+    _FX…_TJZ (force on body 1, torques on bodies 1 and 2 about their centres, history in _HX…_MZ).
+    Every row of the block touches (the gather keeps the others out). Returns the rows whose overlap
+    exceeds max_overlap × the smaller radius."""
     block_bad = 0
     for t in range(count):
         dx, dy, dz = buf[_DX * BLOCK + t], buf[_DY * BLOCK + t], buf[_DZ * BLOCK + t]
@@ -69,14 +71,13 @@ def _sphere_block(buf, count, emod, kn_ks, mu, mu_r, dt, max_overlap):
         wjx, wjy, wjz = buf[_WJX * BLOCK + t], buf[_WJY * BLOCK + t], buf[_WJZ * BLOCK + t]
         rs = ri + rj
         d2 = dx * dx + dy * dy + dz * dz
-        g = 1.0 if d2 < rs * rs else 0.0  # touching
         d = math.sqrt(max(d2, 1e-300))  # coincident centres: any direction is a normal
         inv = 1.0 / d
         nx, ny, nz = dx * inv, dy * inv, dz * inv
         nx = nx if d2 > 0.0 else 1.0
         overlap = rs - d
         rmin = min(ri, rj)
-        block_bad += 1 if g > 0.0 and overlap > max_overlap * rmin else 0
+        block_bad += 1 if overlap > max_overlap * rmin else 0
         li = ri - 0.5 * overlap  # contact point x_i + li·n, in the middle of the overlap
         lj = rj - 0.5 * overlap
         # relative velocity at the contact point: v + ω × (c − x) of body 2 minus that of body 1
@@ -89,9 +90,6 @@ def _sphere_block(buf, count, emod, kn_ks, mu, mu_r, dt, max_overlap):
             kn, ks, kr, rm, mu, mu_r, overlap, nx, ny, nz, dvx, dvy, dvz, wjx - wix, wjy - wiy, wjz - wiz, spin, dt,
             buf[_HX * BLOCK + t], buf[_HY * BLOCK + t], buf[_HZ * BLOCK + t], buf[_MX * BLOCK + t],
             buf[_MY * BLOCK + t], buf[_MZ * BLOCK + t])
-        fox, foy, foz = g * fox, g * foy, g * foz  # rows apart: no force, history dropped
-        fsx, fsy, fsz = g * fsx, g * fsy, g * fsz
-        mx, my, mz = g * mx, g * my, g * mz
         cx, cy, cz = ny * foz - nz * foy, nz * fox - nx * foz, nx * foy - ny * fox  # n × f
         buf[_FX * BLOCK + t], buf[_FY * BLOCK + t], buf[_FZ * BLOCK + t] = fox, foy, foz
         buf[_HX * BLOCK + t], buf[_HY * BLOCK + t], buf[_HZ * BLOCK + t] = fsx, fsy, fsz
@@ -128,7 +126,7 @@ def _wall_block(buf, count, emod, kn_ks, dt):
         buf[_TIX * BLOCK + t] = li * (ny * foz - nz * foy) + mx  # f at li·n from the centre, plus m
         buf[_TIY * BLOCK + t] = li * (nz * fox - nx * foz) + my
         buf[_TIZ * BLOCK + t] = li * (nx * foy - ny * fox) + mz
-        buf[_TJX * BLOCK + t] = g * kn
+        buf[_KN * BLOCK + t] = g * kn
 
 
 @njit(cache=True, inline="always")
@@ -251,7 +249,7 @@ def _sphere_walls(k0, k1, pos, vel, omega, radius, wp, ww, wfs, wmom, wf, wc, wk
                 wc[k, a] = pos[i, a] + li * buf[(_NX + a) * BLOCK + t]
                 force[i, a] += fo
                 torque[i, a] += buf[(_TIX + a) * BLOCK + t]
-            wkn[k] = buf[_TJX * BLOCK + t]
+            wkn[k] = buf[_KN * BLOCK + t]
     return wall_bad
 
 
