@@ -34,3 +34,18 @@ def confined_packing():
         if measure.unbalanced_force(sim) < 1e-3:
             break
     return sim
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    """A real Dask LocalCluster of two worker processes (one thread each), shared by the sweep tests."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                           silence_logs=logging.ERROR)
+    client = Client(cluster)
+    yield client
+    client.close()
+    cluster.close()

@@ -30,6 +30,19 @@ def test_lab_comparison_rms_peak_and_end_against_hand_made_curves():
     assert end["model"] == pytest.approx(5.0) and end["error"] == pytest.approx(-7.0)
 
 
+def test_lab_peak_at_the_end_of_a_run_that_stops_one_step_past_it():
+    """A run to the lab's last strain records its last row a step beyond it: that row is the model's peak."""
+    eps = np.array([0.0, 0.005, 0.0100004])
+    rows = np.zeros((3, len(COLUMNS)))
+    rows[:, COLUMNS.index("axial_strain")] = eps
+    rows[:, COLUMNS.index("q_kPa")] = [0.0, 600.0, 1000.0]
+    lab = {"axial_strain": np.array([0.005, 0.01]), "q_kPa": np.array([600.0, 1000.0])}
+    peak = report.lab_comparison(rows.tolist(), lab)["q_kPa"]["peak"]
+    assert peak["model"] == 1000.0 and peak["error"] == 0.0
+    far = {"axial_strain": np.array([0.0, 0.005]), "q_kPa": np.array([0.0, 600.0])}  # 0.1 % of 0.005 is 5e-6
+    assert report.lab_comparison(rows.tolist(), far)["q_kPa"]["peak"]["model"] == 600.0
+
+
 def test_random_cloud_has_no_contact_and_stays_in_its_box():
     radius = packing.uniform_radii(2000, 1e-3, 1.7, np.random.default_rng(0))
     parts, lo, hi = packing.random_cloud(radius, solid_fraction=0.25, seed=5)

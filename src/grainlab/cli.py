@@ -1,5 +1,5 @@
 """Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``, ``resume``, ``shape``,
-``import``, ``export``.
+``import``, ``export``, ``sweep``, ``paper``, ``calibrate``, ``validate``, ``report``.
 
 Bad input exits with status 2 and one line naming the option, the value and what is allowed.
 """
@@ -53,7 +53,7 @@ def _schema_value(param):
     return parse
 
 
-def _experiment_options(p: argparse.ArgumentParser, names) -> None:
+def _experiment_options(p: argparse.ArgumentParser, names, threads: bool = True) -> None:
     from .config import PRESETS, SCHEMA
 
     p.add_argument("--preset", default=None, help=f"parameter set: {', '.join(PRESETS)} (default paper-spheres)")
@@ -65,7 +65,8 @@ def _experiment_options(p: argparse.ArgumentParser, names) -> None:
                        metavar=("FILE" if prm.kind is str else prm.kind.__name__.upper()) if not prm.choices
                        else "{" + ",".join(prm.choices) + "}",
                        help=f"{prm.help}{unit} (default {prm.default})")
-    p.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
+    if threads:
+        p.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
 
 
 PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "psd", "shapes", "rounding", "density", "method", "compaction", "porosity", "porosity_measure",
@@ -133,8 +134,73 @@ def build_parser() -> argparse.ArgumentParser:
     from .shapes import commands as shape_commands
 
     shape_commands.add_parser(sub)
+    _study_parsers(sub)
     ap.commands = sub.choices
     return ap
+
+
+def _cluster_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786",
+                   help="an existing Dask scheduler (default: a LocalCluster on this machine)")
+    p.add_argument("--workers", type=_positive_int("--workers"), default=None,
+                   help="LocalCluster worker processes (default: the cores over --threads-per-run)")
+    p.add_argument("--threads-per-run", dest="threads_per_run", type=_positive_int("--threads-per-run"), default=1,
+                   help="Numba threads of each run (default 1: one run per core)")
+    p.add_argument("--timeout", type=_positive_float("--timeout"), default=10.0,
+                   help="seconds to reach --scheduler before giving up (default 10)")
+
+
+def _positive_float(name):
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a number > 0")
+        return v
+    return parse
+
+
+def _study_parsers(sub) -> None:
+    sw = sub.add_parser("sweep", help="run a grid or list of triaxial runs (a TOML spec) on Dask distributed")
+    sw.add_argument("spec", metavar="SPEC.toml", help="the sweep: [base], [grid], [[runs]], seeds (docs/studies.md)")
+    sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (runs/, table.csv, table.parquet)")
+    sw.add_argument("--retry-failed", dest="retry_failed", action="store_true",
+                    help="run again the runs that failed (default: keep their failure)")
+    _cluster_options(sw)
+    pa = sub.add_parser("paper", help="rerun figures of the paper (fig6 ... fig22, all) into a folder, or list them")
+    pa.add_argument("figure", nargs="+", metavar="FIG", help="figure names (grainlab paper list); all, spheres or "
+                    "polyhedra (the figures of a model); or list")
+    pa.add_argument("--out", default=None, metavar="DIR", help="folder of the figures and their runs (runs/ is shared)")
+    pa.add_argument("--quick", action="store_true", help="small samples to 1 %% strain (minutes, for tests and demos)")
+    pa.add_argument("--lab", metavar="LAB.csv", default=None,
+                    help="lab curves of the calibration test to overlay on fig8 and fig17 (axial_strain, q_kPa, ...)")
+    _cluster_options(pa)
+    ca = sub.add_parser("calibrate", help="fit contact parameters to one drained lab test (differential evolution, "
+                        "trials run as a sweep)")
+    ca.add_argument("--lab", required=True, metavar="LAB.csv", help="the lab test: axial_strain, q_kPa, volumetric_strain")
+    ca.add_argument("--params", required=True, metavar="P,P", help="contact parameters to fit: emod, kn_ks, mu, mu_r")
+    ca.add_argument("--bounds", required=True, metavar="LO:HI,LO:HI", help="one range per parameter, e.g. 0.3:0.9,0:0.6")
+    ca.add_argument("--weights", default="q=1,ev=1", metavar="q=W,ev=W",
+                    help="weights of the q and εv misfits (default q=1,ev=1)")
+    ca.add_argument("--maxiter", type=_positive_int("--maxiter"), default=10, help="generations (default 10)")
+    ca.add_argument("--popsize", type=_positive_int("--popsize"), default=5,
+                    help="trials per generation per parameter (default 5; at least 5 trials a generation)")
+    ca.add_argument("--optimiser-seed", dest="optimiser_seed", type=int, default=1, help="seed of the optimiser")
+    ca.add_argument("--out", required=True, metavar="DIR", help="calibration folder")
+    _experiment_options(ca, TRIAXIAL, threads=False)
+    _cluster_options(ca)
+    va = sub.add_parser("validate", help="run a parameter set on lab tests (a sweep spec whose runs name their lab "
+                        "files) and report each error")
+    va.add_argument("spec", metavar="SPEC.toml", help="the tests: [base] and [[runs]] with lab = \"FILE.csv\"")
+    va.add_argument("--set", dest="contact_set", metavar="PARAMS.toml", default=None,
+                    help="contact parameters to use (e.g. a calibration's best.toml)")
+    va.add_argument("--out", required=True, metavar="DIR", help="validation folder")
+    _cluster_options(va)
+    rp = sub.add_parser("report", help="write one self-contained HTML page of a run, sweep or paper folder")
+    rp.add_argument("folder", metavar="RUN_OR_SWEEP_DIR", help="a result folder, a sweep folder or a paper folder")
+    rp.add_argument("--out", default=None, metavar="FILE.html", help="page to write (default FOLDER/report.html)")
 
 
 def _parse_box(text):
@@ -231,6 +297,67 @@ def _experiment(args) -> int:
     return _report(args.out, summary)
 
 
+def _sweep(args) -> int:
+    import json
+
+    from . import sweep
+
+    rows = sweep.sweep(args.spec, args.out, retry_failed=args.retry_failed, **_cluster(args))
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("complete", "failed", "interrupted", "pending")}
+    print(json.dumps({"out": args.out, "runs": len(rows), **counts, "table": f"{args.out}/table.csv"}))
+    return 0 if counts["complete"] == len(rows) else 1
+
+
+def _cluster(args) -> dict:
+    return {"scheduler": args.scheduler, "workers": args.workers, "threads_per_run": args.threads_per_run,
+            "timeout": args.timeout}
+
+
+def _paper(args) -> int:
+    import json
+
+    from . import paper
+
+    if args.figure == ["list"]:
+        for f in paper.listing():
+            print(f"{f['figure']:6} {f['model']:9} Section {f['section']:4} {f['runs']:3} runs ({f['quick_runs']} quick)  "
+                  f"{f['caption']}")
+        return 0
+    if args.out is None:
+        raise ValueError("--out: required (the folder of the figures and their runs)")
+    figures = paper.run(args.figure, args.out, quick=args.quick, lab=args.lab, **_cluster(args))
+    for name, f in figures.items():
+        print(json.dumps({"figure": name, "png": f"{args.out}/{name}/figure.png", "verdict": f["verdict"],
+                          "verdict_text": f["verdict_text"], "failed_runs": f["failed_runs"]}, ensure_ascii=False))
+    return 0 if all(f["failed_runs"] == 0 for f in figures.values()) else 1
+
+
+def _calibration(args) -> int:
+    import json
+
+    from . import calibration, config
+
+    if args.command == "validate":
+        contact = calibration.read_set(args.contact_set) if args.contact_set else None
+        info = calibration.validate(args.spec, args.out, contact, **_cluster(args))
+        for t in info["tests"]:
+            print(json.dumps({k: t.get(k) for k in ("test", "status", "rms_q_kPa", "rms_volumetric_strain",
+                                                    "peak_q_error_kPa", "error")}, ensure_ascii=False))
+        return 0 if info["failed"] == 0 else 1
+    params = calibration.parse_params(args.params)
+    bounds = calibration.parse_bounds(args.bounds, params)
+    weights = calibration.parse_weights(args.weights)
+    base = config.resolve(args.preset, args.config, {k: getattr(args, k) for k in TRIAXIAL})
+    if args.axial_strain is None:  # to the lab's largest strain
+        base.pop("axial_strain")
+    info = calibration.calibrate(args.lab, params, bounds, args.out, base=base, weights=weights,
+                                 maxiter=args.maxiter, popsize=args.popsize, seed=args.optimiser_seed,
+                                 **_cluster(args))
+    print(json.dumps({"out": args.out, "best": info["best"], "objective": info["best_objective"],
+                      "trials": info["trials"], "failed_trials": info["failed_trials"]}))
+    return 0
+
+
 def _unknown_arguments(ap, args, extra) -> None:
     """One line for arguments argparse does not know, with the nearest option of the command suggested."""
     import difflib
@@ -265,6 +392,18 @@ def main(argv=None) -> int:
             return _resume(args)
         elif args.command in ("import", "export"):
             return _exchange(args)
+        elif args.command == "sweep":
+            return _sweep(args)
+        elif args.command == "paper":
+            return _paper(args)
+        elif args.command in ("calibrate", "validate"):
+            return _calibration(args)
+        elif args.command == "report":
+            import json
+
+            from . import htmlreport
+
+            print(json.dumps({"report": str(htmlreport.write_report(args.folder, args.out))}))
         elif args.command == "shape":
             from .shapes import commands as shape_commands
 

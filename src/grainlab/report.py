@@ -149,7 +149,8 @@ def lab_comparison(history_rows, lab: dict) -> dict:
       ``relative_error`` = error / |lab peak|.
 
     The model is read at the lab's strains by linear interpolation; lab points outside the simulated
-    range are left out. Curves without a shared strain are omitted."""
+    range are left out. The model's peak is searched over the lab's strain range widened by 0.1 % of it
+    (a run stops one step past its target strain). Curves without a shared strain are omitted."""
     sim = np.array(history_rows, dtype=float)
     eps = sim[:, COLUMNS.index("axial_strain")]
     order = np.argsort(eps)
@@ -167,8 +168,9 @@ def lab_comparison(history_rows, lab: dict) -> dict:
         entry = {"rms": float(np.sqrt(np.mean((model - lab_val) ** 2))),
                  "end": {"axial_strain": float(lab_eps[e]), "model": float(model[e]), "lab": float(lab_val[e]),
                          "error": float(model[e] - lab_val[e])}}
-        if col == "q_kPa":
-            shared = (eps >= lab_eps.min()) & (eps <= lab_eps.max())
+        if col == "q_kPa":  # a run stops one step past its target: 0.1 % of the lab's range is shared too
+            slack = 1e-3 * (lab_eps.max() - lab_eps.min())
+            shared = (eps >= lab_eps.min() - slack) & (eps <= lab_eps.max() + slack)
             k = int(np.argmax(np.where(shared, np.abs(model_all), -np.inf)))
             j = int(np.argmax(np.abs(lab_val)))
             err = float(model_all[k] - lab_val[j])

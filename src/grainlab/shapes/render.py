@@ -93,7 +93,8 @@ def _panel(ax, shape, extent):
 
 
 def render_grid(rows, path, dpi: int = 110) -> None:
-    """Rows of shapes (a list of lists of Polyhedron), one panel each, the same scale everywhere, as PNG."""
+    """Rows of shapes (a list of lists of Polyhedron), one panel each, the same scale everywhere, as PNG to
+    ``path`` (a file name or a binary file object)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -110,7 +111,7 @@ def render_grid(rows, path, dpi: int = 110) -> None:
         for j, s in enumerate(r):
             _panel(fig.add_subplot(len(rows), ncol, i * ncol + j + 1), s, (ex, ey))
     fig.tight_layout(pad=0.4)
-    fig.savefig(str(path), dpi=dpi, format="png")
+    fig.savefig(path if hasattr(path, "write") else str(path), dpi=dpi, format="png")  # a path or a file object
 
 
 def render(shape, path) -> None:
