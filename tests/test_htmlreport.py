@@ -141,11 +141,15 @@ def test_figure_and_calibration_sections(sweep_dir, tmp_path):
                                                     "statement": "q rises as <e0> falls", "slope": -3.2,
                                                     "verdict": "holds", "verdict_text": "agrees"}))
     (folder / "data.csv").write_text("e0,peak_q_kPa\n0.79,1949.2\n")
-    (folder / "calibration.json").write_text(json.dumps({"mu": 0.6, "target": "fig8", "history": [1, 2]}))
+    (folder / "calibration.json").write_text(json.dumps({"best": {"mu_r": 0.3963}, "best_objective": 0.00498,
+                                                         "target": "fig8", "best_by_generation": [0.1, 0.00498],
+                                                         "history": [{"trial": 1}]}))
     text = htmlreport.write_report(folder).read_text()
     assert text.index("Paper figure fig8") < text.index("Calibration") < text.index("<h1>Sweep")
     assert "q rises as &lt;e0&gt; falls" in text and "agrees" in text and "-3.2" in text
-    assert "<b>target</b>" in text and "<b>history</b>" not in text
+    assert "<b>target</b>" in text and "<b>history</b>" not in text  # a list of tables: in trials.csv
+    assert "<b>best: mu_r</b>" in text and "0.3963" in text
+    assert "0.1, 0.00498" in text
     imgs = _check_self_contained(text)  # figure.png in the figure, fit.png in the calibration, 2 sweep figures
     assert [re.search(r'alt="([^"]*)"', i)[1] for i in imgs][:2] == ["figure.png", "fit.png"] and len(imgs) == 4
 

@@ -28,12 +28,12 @@ def figures(tmp_path_factory, dask_client):
     return out, paper.run(["spheres", "fig9"], out, quick=True, client=dask_client, progress=False)
 
 
-def test_every_sphere_figure_quick(figures):
+def test_every_sphere_figure_quick(figures, dask_client):
     out, written = figures
-    assert list(written) == ["fig6", "fig7", "fig8", "fig14", "fig17", "fig18", "fig20", "fig9"]
+    assert list(written) == ["fig6", "fig7", "fig8", "fig14", "fig18", "fig20", "fig9"]
     info = json.loads((out / "sweep.json").read_text())
     needed = {r["folder"] for f in written.values() for r in f["runs"]}
-    assert info["runs"] == len(needed) == 12 and info["counts"]["complete"] == 12  # shared runs run once
+    assert info["runs"] == len(needed) == 11 and info["counts"]["complete"] == 11  # shared runs run once
     for name, f in written.items():
         folder = out / name
         image = matplotlib.image.imread(folder / "figure.png")
@@ -55,6 +55,10 @@ def test_every_sphere_figure_quick(figures):
     assert f8["peak_q_ratio"] == pytest.approx(f8["peak_q_kPa"]["0.38"] / f8["peak_q_kPa"]["0"])
     assert (f8["verdict"] == "holds") == (f8["peak_q_ratio"] > 1 and f8["final_volumetric_strain"]["0.38"]
                                          < f8["final_volumetric_strain"]["0"])
+    # a later call that needs the same runs (named otherwise by fig14's plan) finds them: nothing runs again
+    again = paper.run(["fig14"], out, quick=True, client=dask_client, progress=False)
+    assert {r["folder"] for r in again["fig14"]["runs"]} <= needed
+    assert all(r["attempts"] == "1" for r in sweep.read_table(out))
     # the HTML page of the whole paper folder shows every figure
     page = htmlreport.write_report(out).read_text()
     assert all(f"Paper figure {name}" in page for name in written)
@@ -88,6 +92,8 @@ def test_paper_cli_list_unknown_and_scheduler(figures, dask_client):
     assert p.returncode == 0 and all(name in p.stdout for name in paper.FIGURES)
     p = _cli("paper", "fig99", "--out", "x")
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "figure 'fig99': unknown" in p.stderr
+    p = _cli("paper", "fig20", "--lab", "lab.csv", "--out", "x")
+    assert p.returncode == 2 and "only the calibration figures (fig8, fig17) take a lab test" in p.stderr
     # against the running cluster's scheduler: everything already there, nothing rerun
     out, _ = figures
     p = _cli("paper", "fig8", "--quick", "--out", str(out), "--scheduler", dask_client.scheduler.address)
@@ -130,7 +136,7 @@ def test_calibrate_recovers_a_known_rolling_resistance_then_validate(figures, da
     assert abs(info["best"]["mu_r"] - 0.38) <= 0.12  # within one Latin-hypercube stratum of 0.6 / 5
     trials = list(csv.DictReader((cal / "trials.csv").open()))
     assert min(float(t["objective"]) for t in trials) == info["best_objective"]
-    assert info["best_by_generation"] == sorted(info["best_by_generation"], reverse=True)
+    assert info["best_by_generation"][-1] == info["best_objective"] and len(info["best_by_generation"]) == 2
     best = config.resolve(config=str(cal / "best.toml"))
     assert best["mu_r"] == info["best"]["mu_r"] and best["porosity"] == paper.QUICK_POROSITY
     for name in ("fit.png", "objective.png", "table.csv", "table.parquet"):
@@ -252,11 +258,14 @@ def test_figure_verdicts_against_hand_made_results():
     both = [_result("s", z0=4.5), _result("p", z0=5.5, shapes="toyoura-g1")]
     assert z0(both, False)["verdict"] == "holds"
     assert z0([both[0], _result("p", z0=4.0, shapes="toyoura-g1")], False)["verdict"] == "does not hold"
+    other_p0 = [_result("s", z0=4.5), _result("p", z0=5.5, shapes="toyoura-g1", p0=200e3)]  # not a pair: σ3 differs
+    assert z0(other_p0, False)["verdict"] == "not tested"
     validation = paper.FIGURES["fig18"].check
     v = [_result("a", 1200.0), _result("b", 900.0, porosity=0.45), _result("c", 700.0, p0=200e3)]
-    assert validation(v, False)["verdict"] == "holds"
+    assert validation(v, False)["verdict"] == "not tested"  # the fit needs the lab curves
+    assert validation(v, False)["ordering_check"] == "holds"
     v[1] = _result("b", 1300.0, porosity=0.45)  # looser but stronger
-    assert validation(v, False)["verdict"] == "does not hold"
+    assert validation(v, False)["ordering_check"] == "does not hold"
 
 
 def test_polyhedral_figures_plan_their_runs_from_the_paper():
@@ -267,6 +276,14 @@ def test_polyhedral_figures_plan_their_runs_from_the_paper():
     fig21 = paper.FIGURES["fig21"].runs(False)
     assert len(fig21) == 12 and {c["path"] for _, c in fig21} == {"undrained-compression", "undrained-extension"}
     assert {c["preset"] for _, c in fig21} == {"paper-polyhedra-set2"} and {c["p0"] for _, c in fig21} == {400e3}
+    # both models address the same drained tests (Section 3.4): each one's calibration is among the other's
+    spheres = [(c["porosity"], c["p0"]) for _, c in paper.FIGURES["fig18"].runs(False)]
+    poly = [(c["porosity"], c["p0"]) for _, c in paper.FIGURES["fig19"].runs(False)]
+    assert spheres == poly and (pytest.approx(0.668 / 1.668), 400e3) == spheres[0]
+    assert (pytest.approx(0.671 / 1.671), 200e3) == spheres[1]
+    fig17 = [c for _, c in paper.FIGURES["fig17"].runs(False)]
+    assert [c["preset"] for c in fig17] == ["paper-spheres", "paper-polyhedra-set2"]
+    assert [c["p0"] for c in fig17] == [400e3, 200e3]
     groups = paper.check_names(["polyhedra"])
     assert groups[0] == "fig9" and "fig22" in groups and "fig8" not in groups
     assert paper.check_names(["all"]) == list(paper.FIGURES)

@@ -10,7 +10,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
@@ -73,7 +72,9 @@ def test_expand_grid_seeds_and_runs(tmp_path):
     ("", "[grid]\nmu = [0.5, 20.0]\n", "mu (spec, run mu=20) = 20.0: must be in [0, 10]"),
     ("", "[[runs]]\nmu = 0.5\n[grid]\nmu = [0.4]\n", "runs[0].mu: also in [grid]"),
     ("", "[[runs]]\nlab = 'missing.csv'\n", "missing.csv"),
-    ("", "[[runs]]\nmu = 0.5\n[[runs]]\nmu = 0.5\n", "the same run as runs[0]"),
+    ("", "[[runs]]\nmu = 0.5\n[[runs]]\nmu = 0.5\n", "run mu=0.5: the same run as run mu=0.5"),
+    ("", "[grid]\nmu = [0.5, 0.5]\n", "the same run as run mu=0.5 (same config and lab file; a value listed twice?)"),
+    ("seeds = [1]\n", "[[runs]]\nseed = 2\n", "runs[0].seed: also in [grid] or seeds"),
 ])
 def test_bad_specs(tmp_path, top, text, message):
     spec = sweep.read_spec(_spec(tmp_path, top + BASE + text))
@@ -185,3 +186,12 @@ def test_killed_worker_loses_nothing_and_its_run_resumes(tmp_path, client):
     reference = tmp_path / "reference"
     experiments.run_triaxial(jobs[0].config, reference, progress=False)
     assert (victim / "history.csv").read_text() == (reference / "history.csv").read_text()
+
+
+def test_a_second_sweep_on_the_same_folder_is_refused(tmp_path):
+    with sweep.Sweeper(tmp_path / "out"):
+        with pytest.raises(ValueError, match="a sweep is already running in this folder"):
+            with sweep.Sweeper(tmp_path / "out"):
+                pass
+    with sweep.Sweeper(tmp_path / "out"):  # released at the end
+        pass

@@ -13,7 +13,6 @@ at the lab's strains (the model read by linear interpolation, :func:`grainlab.re
 
 from __future__ import annotations
 
-import io
 import math
 import tomllib
 from pathlib import Path
@@ -106,30 +105,20 @@ def objective(history_rows, lab: dict, weights: dict) -> dict:
 
 
 def _history_rows(folder: Path):
-    rows = results.read_csv_rows(folder / "history.csv", "history")
-    return [[float(r[c]) if r[c] != "" else math.nan for c in COLUMNS] for r in rows]
-
-
-def _figure():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    history = report.read_history(folder)
+    if history is None:
+        raise RuntimeError(f"run {str(folder)!r}: complete, but its history.csv has no rows")
+    return report.history_rows(history)
 
 
 def _save_png(fig, path: Path) -> None:
-    buf = io.BytesIO()
     fig.tight_layout()
-    fig.savefig(buf, format="png", dpi=120)
-    _figure().close(fig)
-    results.write_atomic(path, buf.getvalue())
+    report.save_png(fig, path)
 
 
 def _plot_curves(path: Path, curves: dict, title: str) -> None:
     """q–εa and εv–εa of each {label: (history rows, lab curves)}: model lines, lab crosses of the same colour."""
-    fig, (aq, av) = _figure().subplots(1, 2, figsize=(10, 4))
+    fig, (aq, av) = report.pyplot().subplots(1, 2, figsize=(10, 4))
     for k, (label, (rows, lab)) in enumerate(curves.items()):
         h, color = np.array(rows), f"C{k % 10}"
         eps = 100 * h[:, COLUMNS.index("axial_strain")]
@@ -148,7 +137,7 @@ def _plot_curves(path: Path, curves: dict, title: str) -> None:
 
 def _plot_history(path: Path, trials: list[dict]) -> None:
     j = np.array([t["objective"] for t in trials])
-    fig, ax = _figure().subplots(figsize=(6, 4))
+    fig, ax = report.pyplot().subplots(figsize=(6, 4))
     ax.semilogy(np.arange(1, len(j) + 1), j, "o", ms=4, label="trial")
     ax.semilogy(np.arange(1, len(j) + 1), np.minimum.accumulate(j), "-", label="best so far")
     ax.set(xlabel="trial", ylabel="objective J")
@@ -169,17 +158,24 @@ def calibrate(lab, params, bounds, out, base: dict | None = None, weights: dict 
     weights = weights or {"q": 1.0, "ev": 1.0}
     lab_path = str(Path(lab).resolve())
     curves = read_lab(lab, weights)
-    for name, value in (("--maxiter", maxiter), ("--popsize", popsize)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} = {value!r}: must be an integer >= 1")
+    for name, value, low in (("--maxiter", maxiter, 1), ("--popsize", popsize, 1), ("--optimiser-seed", seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} = {value!r}: must be an integer >= {low}")
+    eps = curves["axial_strain"]
+    if eps.min() < 0.0 or eps.max() > 0.9:
+        raise ValueError(f"--lab {str(lab)!r}: axial_strain must be in [0, 0.9] (a fraction, compression > 0); it "
+                         f"spans [{eps.min():g}, {eps.max():g}]")
     base = dict(base or {})
     if base.get("axial_strain") is None:
         base["axial_strain"] = float(np.max(np.abs(curves["axial_strain"])))
     cfg0 = experiments.check_inputs(base)
-    if not cfg0["path"].startswith("drained"):
-        raise ValueError(f"path = {cfg0['path']!r}: calibration is on a drained test (drained-compression)")
+    if cfg0["path"] != "drained-compression":
+        raise ValueError(f"path = {cfg0['path']!r}: the calibration test is a drained compression (Section 3.4)")
+    if cfg0["axial_strain"] <= 0.0:
+        raise ValueError(f"--lab {str(lab)!r}: its axial strains must be > 0 (compression shortens the sample)")
     out = Path(out)
     trials: list[dict] = []
+    generation = [0]  # the optimiser's generation being evaluated
 
     def evaluate_generation(_func, xs):
         xs = [np.asarray(x, dtype=float) for x in xs]
@@ -198,15 +194,21 @@ def calibrate(lab, params, bounds, out, base: dict | None = None, weights: dict 
         generation[0] += 1
         return values
 
-    generation = [0]
     with sweep.Sweeper(out, **cluster) as sw:
         res = differential_evolution(lambda x: FAILED, bounds, workers=evaluate_generation, updating="deferred",
                                      maxiter=maxiter, popsize=popsize, seed=seed, polish=False, init="latinhypercube")
-    best = min(trials, key=lambda t: t["objective"])
-    best_cfg = {**cfg0, **{p: best[p] for p in params}}
     columns = ["trial", "generation", *params, "objective", "rms_q", "rms_ev", "J_q", "J_ev", "status", "error",
                "folder"]
-    _write_rows(out / "trials.csv", columns, trials)
+    results.write_csv(out / "trials.csv", columns, [[t.get(c) for c in columns] for t in trials])
+    complete = [t for t in trials if t["status"] == "complete"]
+    if not complete:
+        raise RuntimeError(f"calibration: all {len(trials)} trials failed; the first: {trials[0]['error']} "
+                           f"(trials in {out / 'trials.csv'})")
+    best = min(complete, key=lambda t: t["objective"])
+    if best["objective"] >= FAILED:
+        raise RuntimeError(f"calibration: no trial shares a strain with the lab curves of {lab_path!r} (trials in "
+                           f"{out / 'trials.csv'})")
+    best_cfg = {**cfg0, **{p: best[p] for p in params}}
     results.write_atomic(out / "best.toml", config.to_toml(best_cfg).encode())
     _plot_curves(out / "fit.png", {f"best: {_params_text(best, params)}": (_history_rows(out / best["folder"]), curves)},
                  f"calibration on the lab test (crosses), J = {best['objective']:.4g}")
@@ -231,26 +233,17 @@ def _params_text(row: dict, params) -> str:
     return ", ".join(f"{p} = {row[p]:.4g}" for p in params)
 
 
-def _write_rows(path: Path, columns, rows: list[dict]) -> None:
-    import csv
-
-    text = io.StringIO()
-    w = csv.writer(text, lineterminator="\n")
-    w.writerow(columns)
-    for r in rows:
-        w.writerow(["" if r.get(c) is None else repr(r[c]) if isinstance(r.get(c), float) else r[c] for c in columns])
-    results.write_atomic(path, text.getvalue().encode())
-
-
 def read_set(path) -> dict:
     """The contact parameters of a TOML file (``best.toml`` of a calibration, or any config file)."""
     path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"--set {str(path)!r}: no such file")
     try:
         data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"--set {str(path)!r}: no such file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"--set {str(path)!r}: not valid TOML ({e})") from None
+    except OSError as e:
+        raise ValueError(f"--set {str(path)!r}: not readable ({e.strerror})") from None
     found = {k: data[k] for k in CONTACT if k in data}
     if not found:
         raise ValueError(f"--set {str(path)!r}: names none of {', '.join(CONTACT)}")
@@ -267,9 +260,13 @@ def validate(spec_path, out, contact: dict | None = None, **cluster) -> dict:
     if not isinstance(runs, list) or not runs or any(not isinstance(r, dict) or "lab" not in r for r in runs):
         raise ValueError(f"spec {str(spec_path)!r}: every [[runs]] entry needs a lab file (lab = \"FILE.csv\")")
     if contact:
-        for where in ("base", "grid"):
+        places = [("base", spec.get("base", {})), ("grid", spec.get("grid", {}))]
+        places += [(f"runs[{i}]", r) for i, r in enumerate(runs)]
+        for where, table in places:
+            if not isinstance(table, dict):
+                raise ValueError(f"spec {str(spec_path)!r}: {where} must be a table of config fields")
             for k in contact:
-                if k in spec.get(where, {}):
+                if k in table:
                     raise ValueError(f"spec {str(spec_path)!r}: {where}.{k} is also set by --set; set it in one place")
         spec["base"] = {**spec.get("base", {}), **contact}
     out = Path(out)
@@ -278,7 +275,7 @@ def validate(spec_path, out, contact: dict | None = None, **cluster) -> dict:
         rows = sw.run(jobs, name=spec["name"], spec_text=Path(spec_path).read_text())
     tests, curves = [], {}
     for job, row in zip(jobs, rows):
-        entry = {"test": job.label or sweep._slug(job.varied, ""), "lab": job.lab, "folder": row["folder"],
+        entry = {"test": job.label or job.folder.name, "lab": job.lab, "folder": row["folder"],
                  "status": row["status"], "error": row["error"], "porosity": job.config["porosity"],
                  "p0": job.config["p0"], "path": job.config["path"]}
         if row["status"] == "complete":
@@ -295,7 +292,7 @@ def validate(spec_path, out, contact: dict | None = None, **cluster) -> dict:
     columns = []
     for t in tests:
         columns += [k for k in t if k not in columns]
-    _write_rows(out / "validation.csv", columns, tests)
+    results.write_csv(out / "validation.csv", columns, [[t.get(c) for c in columns] for t in tests])
     _plot_curves(out / "validation.png", curves, "model (lines), lab (crosses)")
     info = {"grainlab": __version__, "spec": str(Path(spec_path).resolve()), "set": contact or {}, "tests": tests,
             "failed": sum(t["status"] != "complete" for t in tests)}

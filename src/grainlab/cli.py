@@ -348,8 +348,8 @@ def _calibration(args) -> int:
     bounds = calibration.parse_bounds(args.bounds, params)
     weights = calibration.parse_weights(args.weights)
     base = config.resolve(args.preset, args.config, {k: getattr(args, k) for k in TRIAXIAL})
-    if args.axial_strain is None:  # to the lab's largest strain
-        base.pop("axial_strain")
+    if args.axial_strain is None and "axial_strain" not in (config.read_toml(args.config) if args.config else {}):
+        base.pop("axial_strain")  # to the lab's largest strain
     info = calibration.calibrate(args.lab, params, bounds, args.out, base=base, weights=weights,
                                  maxiter=args.maxiter, popsize=args.popsize, seed=args.optimiser_seed,
                                  **_cluster(args))

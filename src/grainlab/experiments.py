@@ -88,7 +88,8 @@ DENSEST_SPHERES = 1.0 - math.pi / math.sqrt(18.0)  # porosity of the face-centre
 
 def check_inputs(cfg: dict) -> dict:
     """The resolved, validated ``cfg``, with the checks that need more than one value or a file: a
-    porosity spheres can have, a readable grading file. Done before anything is written."""
+    porosity spheres can have, an axial strain of the path's sign, a readable grading file. Done before
+    anything is written."""
     cfg = config.complete(cfg)
     if is_polyhedral(cfg):
         if cfg["mu_r"] != 0.0:
@@ -100,6 +101,11 @@ def check_inputs(cfg: dict) -> dict:
     elif cfg["porosity"] <= DENSEST_SPHERES:
         raise ValueError(f"porosity = {cfg['porosity']!r}: spheres cannot pack below {DENSEST_SPHERES:.4f} (the "
                          "densest packing, face-centred cubic); allowed (0.2595, 1)")
+    target = cfg["axial_strain"]
+    compression = cfg["path"].endswith("compression")
+    if target == 0.0 or (target > 0) != compression:
+        want = "> 0 (compression shortens the sample)" if compression else "< 0 (extension lengthens it)"
+        raise ValueError(f"--axial-strain = {target!r}: must be {want} for --path {cfg['path']}")
     psd.check_spec(cfg["psd"])
     psd.check_fits(cfg["psd"], 2.0 * radii_of(cfg), cfg["porosity"], preparation.PAPER_BOX)
     if grading_file(cfg):
@@ -233,11 +239,6 @@ def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress:
     cfg = check_inputs(cfg)
     out = Path(out)
     lab_curves = report.read_lab(lab) if lab is not None else None
-    target = cfg["axial_strain"]
-    compression = cfg["path"].endswith("compression")
-    if target == 0.0 or (target > 0) != compression:
-        want = "> 0 (compression shortens the sample)" if compression else "< 0 (extension lengthens it)"
-        raise ValueError(f"--axial-strain = {target!r}: must be {want} for --path {cfg['path']}")
     if sample is not None:
         sample = (results.load_sample(sample), _pinned(sample))
     if out.exists() and not out.is_dir():

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 import math
 import os
@@ -144,16 +143,9 @@ def _history(folder: Path):
 
 def _figure_png(draw) -> bytes:
     """PNG bytes of a matplotlib figure drawn by ``draw(plt)`` (Agg backend)."""
-    import matplotlib
+    from .report import png_bytes, pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = draw(plt)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    return buf.getvalue()
+    return png_bytes(draw(pyplot()), dpi=100)
 
 
 # -- a run --------------------------------------------------------------------------------------------
@@ -364,7 +356,15 @@ def _extras(folder: Path) -> str:
     parts += [_figure(f) for f in figures]
     if (folder / "calibration.json").is_file():
         c = _json(folder, "calibration.json")
-        scalars = [(k, v) for k, v in c.items() if not isinstance(v, (dict, list))]
+        scalars = []  # top-level values, tables one level down (best set, test, optimiser), short lists
+        for k, v in c.items():
+            if isinstance(v, dict):
+                scalars += [(f"{k}: {k2}", v2) for k2, v2 in v.items() if not isinstance(v2, (dict, list))]
+            elif isinstance(v, list):
+                if len(v) <= 12 and all(not isinstance(x, (dict, list)) for x in v):
+                    scalars.append((k, ", ".join(_fmt(x) for x in v)))
+            else:
+                scalars.append((k, v))
         pngs = sorted(p for p in folder.glob("*.png") if p.name != "figure.png")
         parts.append(_section("Calibration", _kv(scalars) + "".join(_img(p.read_bytes(), p.name) for p in pngs)))
     return "".join(parts)

@@ -13,7 +13,6 @@ test on the calibration figures and measures the errors against it.
 
 from __future__ import annotations
 
-import csv
 import difflib
 import io
 import math
@@ -37,9 +36,10 @@ UNDRAINED_E0 = (0.794, 0.812, 0.830, 0.849, 0.865, 0.880)  # Section 4.1: six sa
 UNDRAINED_STRAIN = 0.15
 REV_N = (400, 1000, 2000, 3000, 5000, 7500, 10000, 12500, 14500)  # Table 3: 9 samples from 400 to 14 500
 REV_N_QUICK = (250, 400, 600)
-# e0 and σ3 of the drained validation tests: the paper does not list them; these span Table 3's range
-VALIDATION = {"spheres": ((E0_SPHERES, 400e3), (E0_SPHERES, 200e3), (0.750, 400e3), (0.828, 400e3)),
-              "polyhedra": ((E0_POLYHEDRA, 200e3), (E0_POLYHEDRA, 400e3), (0.750, 200e3), (0.828, 200e3))}
+# The drained tests of Figs. 18, 19 and 22: both models address the same data set, each test being the
+# calibration of one model and a validation of the other (Section 3.4); the paper does not list the
+# other tests' e0 and σ3, so these two span Table 3's porosities (0.40-0.453)
+VALIDATION = ((E0_SPHERES, 400e3), (E0_POLYHEDRA, 200e3), (0.750, 400e3), (0.828, 400e3))
 
 
 def porosity(e0: float) -> float:
@@ -109,19 +109,16 @@ def _fabric_runs(quick):  # Fig. 14: 200 kPa at e0 0.671, 400 kPa at e0 0.668
                                                                                     (E0_SPHERES, 400e3))])
 
 
-def _calibration_runs(model):
-    def runs(quick):
-        e0 = E0_SPHERES if model == "spheres" else E0_POLYHEDRA
-        return _labelled([("{e0}, {p0}", _cfg(model, quick, e0))])
-    return runs
+def _calibration_runs(quick):  # Section 3.4: one drained test for each model
+    return _labelled([("spheres, {e0}, {p0}", _cfg("spheres", quick, E0_SPHERES)),
+                      ("polyhedra Set 2, {e0}, {p0}", _cfg("paper-polyhedra-set2", quick, E0_POLYHEDRA))])
 
 
 def _validation_runs(model):
     def runs(quick):
-        cal = E0_SPHERES if model == "spheres" else E0_POLYHEDRA
         preset = "spheres" if model == "spheres" else "paper-polyhedra-set2"
-        return _labelled([("{e0}, {p0}", _cfg(preset, quick, e0, 0 if e0 == cal else k, p0=p0))
-                          for k, (e0, p0) in enumerate(VALIDATION[model])])
+        return _labelled([("{e0}, {p0}", _cfg(preset, quick, e0, max(k - 1, 0), p0=p0))
+                          for k, (e0, p0) in enumerate(VALIDATION)])
     return runs
 
 
@@ -285,20 +282,18 @@ def _check_fig14(res, quick):
 
 
 def _check_calibration(res, quick):
-    done = _done(res)
-    if not done or quick:
-        return _verdict(None, "", "", "quick mode: not the calibration test" if done else "the run did not complete")
-    ref = _drained_reference(done[0].history)
+    spheres = [r for r in _done(res) if r.config["shapes"] == "spheres"]
+    out = {"peak_q_kPa": {r.label: _peak(r.history) for r in _done(res)},
+           "polyhedra": "no reference for the polyhedral calibration test (e0 0.671, 200 kPa) here; the lab curve "
+                        "is not available"}
+    if not spheres or quick:
+        return {**out, **_verdict(None, "", "", "quick mode: not the calibration tests" if spheres else
+                                  "the sphere run did not complete")}
+    ref = _drained_reference(spheres[0].history)
     ok = abs(ref["peak_q_error_kPa"]) <= 0.10 * DM04_DRAINED["peak_q_kPa"]
-    text = f"peak q {ref['peak_q_kPa']:.0f} kPa against {DM04_DRAINED['peak_q_kPa']:.0f} kPa (DM04), tolerance 10 %"
-    return {"against_dm04": ref, **_verdict(ok, text, text)}
-
-
-def _check_calibration_polyhedra(res, quick):
-    done = _done(res)
-    return {"peak_q_kPa": {r.label: _peak(r.history) for r in done},
-            **_verdict(None, "", "", "no reference value for the polyhedral calibration test (e0 0.671, 200 kPa) "
-                                     "here; the lab curve is not available")}
+    text = (f"spheres: peak q {ref['peak_q_kPa']:.0f} kPa against {DM04_DRAINED['peak_q_kPa']:.0f} kPa (DM04), "
+            "tolerance 10 %")
+    return {**out, "against_dm04": ref, **_verdict(ok, text, text)}
 
 
 def _check_validation(res, quick):
@@ -310,11 +305,13 @@ def _check_validation(res, quick):
                 checks.append(q2 < q)  # looser: weaker
             if n2 == n and p2 > p:
                 checks.append(q2 > q)  # more confined: stronger
+    order = None if not checks else "holds" if all(checks) else "does not hold"
     return {"peak_q_kPa": {r.label: _peak(r.history) for r in _done(res)},
             "peak_friction_angle_deg": {r.label: float(np.max(r.history["friction_angle_deg"])) for r in _done(res)},
             "note": "the paper does not list the validation tests' e0 and σ3; these span Table 3's range",
-            **_verdict(all(checks) if checks else None, "peak q falls with e0 at equal σ3 and rises with σ3 at equal e0",
-                       "peak q does not order with e0 and σ3")}
+            "ordering_check": order, "ordering_criterion": "peak q falls with e0 at equal σ3, rises with σ3 at equal e0",
+            **_verdict(None, "", "", "the lab curves of Fukushima & Tatsuoka (1984) are not available here, so the fit "
+                                     f"is not tested (grainlab validate does it with them); ordering check: {order}")}
 
 
 def _check_undrained(res, quick):
@@ -379,9 +376,9 @@ def _check_sets_undrained(res, quick):
 def _check_z0(res, quick):
     z = {}
     for r in _done(res):
-        z.setdefault(r.config["porosity"], {})["spheres" if r.config["shapes"] == "spheres" else "polyhedra"] = \
-            float(r.history["coordination"][0])
-    pairs = {f"n = {n:.4f}": v for n, v in z.items() if len(v) == 2}
+        z.setdefault((r.config["porosity"], r.config["p0"]), {})[
+            "spheres" if r.config["shapes"] == "spheres" else "polyhedra"] = float(r.history["coordination"][0])
+    pairs = {f"n = {n:.4f}, σ3 = {p / 1e3:g} kPa": v for (n, p), v in z.items() if len(v) == 2}
     ok = all(v["polyhedra"] > v["spheres"] for v in pairs.values()) if pairs else None
     return {"Z0": pairs, **_verdict(ok, "at equal e0 the polyhedra start with a higher Z than the spheres",
                                     "at some e0 the polyhedra do not start with a higher Z",
@@ -412,29 +409,10 @@ PANELS = {  # x column (×100 for strains), y column, labels
 PERCENT = ("axial_strain", "volumetric_strain")
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> None:
-    buf = io.BytesIO()
+def _save(fig, path: Path, spec: Figure, quick: bool) -> None:
+    fig.suptitle(f"{spec.name}{' (quick)' if quick else ''}: {spec.caption}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(buf, format="png", dpi=120)
-    results.write_atomic(path, buf.getvalue())
-    _plt().close(fig)
-
-
-def _write_csv(path: Path, columns, rows) -> None:
-    text = io.StringIO()
-    w = csv.writer(text, lineterminator="\n")
-    w.writerow(columns)
-    w.writerows(["" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v for v in r] for r in rows)
-    results.write_atomic(path, text.getvalue().encode())
+    report.save_png(fig, path)
 
 
 def _marks(axes, reference: str, quick: bool) -> None:
@@ -450,7 +428,7 @@ def _marks(axes, reference: str, quick: bool) -> None:
 
 
 def _draw_curves(fig_spec: Figure, res, folder: Path, quick: bool, lab) -> dict:
-    plt = _plt()
+    plt = report.pyplot()
     panels = PANELS[fig_spec.panels]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for r in _done(res):
@@ -463,22 +441,21 @@ def _draw_curves(fig_spec: Figure, res, folder: Path, quick: bool, lab) -> dict:
         for ax, (_, y, _, _) in zip(axes, panels):
             if y in lab:
                 ax.plot(100 * lab["axial_strain"], (100 if y in PERCENT else 1) * lab[y], "kx", label="lab")
-        extra["lab_comparison"] = {r.label: report.lab_comparison(np.column_stack([r.history[c] for c in COLUMNS])
-                                                                  .tolist(), lab) for r in _done(res)}
+        extra["lab_comparison"] = {r.label: report.lab_comparison(report.history_rows(r.history), lab)
+                                   for r in _done(res) if r.config["shapes"] == "spheres"}
     for ax, (_, _, xl, yl) in zip(axes, panels):
         ax.set(xlabel=xl, ylabel=yl)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
-    fig.suptitle(f"{fig_spec.name}{' (quick)' if quick else ''}: {fig_spec.caption}", fontsize=9)
-    _save(fig, folder / "figure.png")
+    _save(fig, folder / "figure.png", fig_spec, quick)
     columns = sorted({c for x, y, _, _ in panels for c in (x, y)}, key=COLUMNS.index)
-    _write_csv(folder / "data.csv", ["run", *columns], [[r.label, *(r.history[c][k] for c in columns)]
+    results.write_csv(folder / "data.csv", ["run", *columns], [[r.label, *(r.history[c][k] for c in columns)]
                                                        for r in _done(res) for k in range(len(r.history[columns[0]]))])
     return extra
 
 
 def _draw_rev(fig_spec, res, folder, quick, lab) -> dict:
-    plt = _plt()
+    plt = report.pyplot()
     done = [r for r in res if r.row.get("n_b") is not None]
     n = [r.config["n"] for r in done]
     fig, ax = plt.subplots(figsize=(6, 4.2))
@@ -491,16 +468,15 @@ def _draw_rev(fig_spec, res, folder, quick, lab) -> dict:
     lines = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
     ax2.legend(lines, [h.get_label() for h in lines], fontsize=8, loc="center right")
     ax.grid(alpha=0.3)
-    fig.suptitle(f"{fig_spec.name}{' (quick)' if quick else ''}: {fig_spec.caption}", fontsize=9)
-    _save(fig, folder / "figure.png")
-    _write_csv(folder / "data.csv", ["n", "n_b", "n_c", "time_s", "status"],
+    _save(fig, folder / "figure.png", fig_spec, quick)
+    results.write_csv(folder / "data.csv", ["n", "n_b", "n_c", "time_s", "status"],
                [[r.config["n"], r.row.get("n_b"), r.row.get("n_c"), r.row.get("run_wall_clock_s"), r.row["status"]]
                 for r in res])
     return {}
 
 
 def _draw_z0(fig_spec, res, folder, quick, lab) -> dict:
-    plt = _plt()
+    plt = report.pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2))
     rows = []
     for model in ("spheres", "polyhedra"):
@@ -512,9 +488,8 @@ def _draw_z0(fig_spec, res, folder, quick, lab) -> dict:
     ax.set(xlabel="initial void ratio e0", ylabel="initial coordination number Z0 (Eq. 11)")
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.suptitle(f"{fig_spec.name}{' (quick)' if quick else ''}: {fig_spec.caption}", fontsize=9)
-    _save(fig, folder / "figure.png")
-    _write_csv(folder / "data.csv", ["model", "e0", "Z0"], rows)
+    _save(fig, folder / "figure.png", fig_spec, quick)
+    results.write_csv(folder / "data.csv", ["model", "e0", "Z0"], rows)
     return {}
 
 
@@ -525,7 +500,7 @@ def _draw_shapes(fig_spec, res, folder, quick, lab) -> dict:
     buf = io.BytesIO()
     render.render_grid(rows, buf)
     results.write_atomic(folder / "figure.png", buf.getvalue())
-    _write_csv(folder / "data.csv", ["shape", "rounding", "aspect_ratio", "sphericity"],
+    results.write_csv(folder / "data.csv", ["shape", "rounding", "aspect_ratio", "sphericity"],
                [[s.name, s.rounding, s.aspect_ratio, s.sphericity] for row in rows for s in row])
     return {}
 
@@ -566,9 +541,10 @@ FIGURES = {f.name: f for f in (
     Figure("fig16", "polyhedra", "3.3", "Sets 1 and 2 along undrained compression and extension, p0 = 400 kPa",
            "Set 1 fits the undrained compression but is much too stiff in extension; Set 2 predicts both",
            _set_runs(True), "undrained", _check_sets_undrained),
-    Figure("fig17", "spheres", "3.4", "Calibration of the sphere model on one drained test (e0 = 0.668, 400 kPa)",
-           "the calibrated model closely fits the drained test of Fukushima & Tatsuoka (1984)",
-           _calibration_runs("spheres"), "strain", _check_calibration, "dm04-drained"),
+    Figure("fig17", "both", "3.4", "Calibration of the sphere model (e0 = 0.668, 400 kPa) and of the polyhedron "
+           "model (Set 2, e0 = 0.671, 200 kPa) on one drained test each", "both calibrated models closely fit the "
+           "drained tests of Fukushima & Tatsuoka (1984), with the same friction coefficient", _calibration_runs,
+           "strain", _check_calibration, "dm04-drained"),
     Figure("fig18", "spheres", "4.1", "The sphere model along drained compressions: calibration (e0 = 0.668, "
            "400 kPa) and validation", "the model fits the deviatoric and volumetric responses at other void ratios "
            "and confinements", _validation_runs("spheres"), "strain", _check_validation),
@@ -585,6 +561,7 @@ FIGURES = {f.name: f for f in (
            "for the same initial void ratio the polyhedron model has a higher initial coordination number than the "
            "sphere model", _z0_runs, "z0", _check_z0),
 )}
+RUN_FIELDS = ("preset", "shapes", "n", "porosity", "p0", "path", "axial_strain", "mu", "mu_r", "rounding")
 GROUPS = {"all": ("spheres", "polyhedra", "both"), "spheres": ("spheres",), "polyhedra": ("polyhedra", "both")}
 CALIBRATION_FIGURES = ("fig8", "fig17")  # the figures --lab overlays (the sphere calibration test)
 
@@ -608,14 +585,6 @@ def listing() -> list[dict]:
              "quick_runs": len(f.runs(True)), "caption": f.caption} for f in FIGURES.values()]
 
 
-def _history(folder: Path) -> dict | None:
-    path = folder / "history.csv"
-    rows = results.read_csv_rows(path, "history") if path.is_file() else []
-    if not rows:
-        return None
-    return {c: np.array([float(r[c]) if r[c] else np.nan for r in rows]) for c in rows[0]}
-
-
 def _varied(cfg: dict, runs) -> dict:
     """The values of ``cfg`` that differ among a figure's runs (they name its folder)."""
     return {k: cfg[k] for k in cfg if k != "preset" and len({repr(c.get(k)) for _, c in runs}) > 1}
@@ -627,6 +596,9 @@ def run(names, out, quick: bool = False, lab=None, **cluster) -> dict:
     :class:`sweep.Sweeper`'s options (scheduler, workers, threads_per_run, client, progress, timeout)."""
     names = check_names(names)
     out = Path(out)
+    if lab is not None and not set(names) & set(CALIBRATION_FIGURES):
+        raise ValueError(f"--lab {str(lab)!r}: only the calibration figures ({', '.join(CALIBRATION_FIGURES)}) take a "
+                         "lab test; use grainlab validate for the others")
     lab_curves = report.read_lab(lab) if lab is not None else None
     plan = {name: [(label, experiments.check_inputs(cfg)) for label, cfg in FIGURES[name].runs(quick)]
             for name in names}
@@ -644,7 +616,7 @@ def run(names, out, quick: bool = False, lab=None, **cluster) -> dict:
         res = []
         for label, cfg in plan[name]:
             job, row = jobs[sweep.run_id(cfg)], rows[sweep.run_id(cfg)]
-            res.append(Result(label, cfg, row, _history(job.folder) if row["status"] == "complete" else None))
+            res.append(Result(label, cfg, row, report.read_history(job.folder) if row["status"] == "complete" else None))
         folder = out / name
         folder.mkdir(parents=True, exist_ok=True)
         extra = DRAW.get(fig.panels, _draw_curves)(fig, res, folder, quick,
@@ -654,8 +626,9 @@ def run(names, out, quick: bool = False, lab=None, **cluster) -> dict:
             measured["verdict_text"] += " (quick mode: small samples to 1 % strain, not the paper's tests)"
         info = {"figure": name, "caption": fig.caption, "section": fig.section, "model": fig.model,
                 "statement": fig.statement, "quick": quick, "grainlab": __version__,
-                "runs": [{"label": r.label, "folder": r.row["folder"], "status": r.row["status"],
-                          "error": r.row["error"]} for r in res],
+                "runs": [{"label": r.label, "folder": r.row["folder"], "status": r.row["status"], "error": r.row["error"],
+                          **{k: r.config[k] for k in RUN_FIELDS}, "e0": r.config["porosity"] / (1 - r.config["porosity"])}
+                         for r in res],
                 "failed_runs": sum(r.row["status"] != "complete" for r in res),
                 "files": ["figure.png", "data.csv", "figure.json"], **measured}
         results.write_json(folder / "figure.json", info)

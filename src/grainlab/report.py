@@ -51,7 +51,8 @@ def world_hulls(sim):
     return points, body, tris, body_tri
 
 
-def _figure():
+def pyplot():
+    """matplotlib.pyplot on the Agg canvas (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -60,16 +61,23 @@ def _figure():
     return plt
 
 
-def _save(fig, path) -> None:
+def png_bytes(fig, dpi: int = 120) -> bytes:
+    """The figure as PNG bytes; the figure is closed."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    write_atomic(path, buf.getvalue())
+    fig.savefig(buf, format="png", dpi=dpi)
+    pyplot().close(fig)
+    return buf.getvalue()
+
+
+def save_png(fig, path) -> None:
+    """The figure as a PNG file, written atomically; the figure is closed."""
+    write_atomic(path, png_bytes(fig))
 
 
 def render_sample(path, sim, view_axis: int = 1) -> None:
     """Image of the sample seen along ``view_axis`` (default y), as Fig. 5: spheres coloured by diameter,
     polyhedra (their projected outlines) coloured by shape; painter's order, nearest last."""
-    plt = _figure()
+    plt = pyplot()
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle, Polygon
 
@@ -106,8 +114,7 @@ def render_sample(path, sim, view_axis: int = 1) -> None:
     ax.set_xlabel(f"{'xyz'[axes[0]]} (m)")
     ax.set_ylabel(f"{'xyz'[axes[1]]} (m)")
     fig.tight_layout()
-    _save(fig, path)
-    plt.close(fig)
+    save_png(fig, path)
 
 
 def read_lab(path) -> dict:
@@ -134,6 +141,23 @@ def read_lab(path) -> dict:
             vals.append(v)
         out[col] = np.array(vals)
     return out
+
+
+def read_history(folder) -> dict | None:
+    """A run folder's history.csv as {column: array} (empty cells NaN), or None if it has no rows."""
+    path = Path(folder) / "history.csv"
+    rows = read_csv_rows(path, "history") if path.is_file() else []
+    if not rows:
+        return None
+    try:
+        return {c: np.array([float(r[c]) if r[c] else np.nan for r in rows]) for c in rows[0]}
+    except (TypeError, ValueError):
+        raise ValueError(f"history {str(path)!r}: a value is not a number") from None
+
+
+def history_rows(history: dict) -> list:
+    """The rows (lists in :data:`COLUMNS` order) of a history read by :func:`read_history`."""
+    return np.column_stack([history[c] for c in COLUMNS]).tolist()
 
 
 LAB_CURVES = ("q_kPa", "volumetric_strain", "p_kPa", "excess_pore_pressure_kPa")
@@ -194,7 +218,7 @@ PLOTS = {  # file: (x column, y column, x label, y label)
 
 def plot_history(out_dir, history_rows, drained: bool, lab: dict | None = None) -> list[str]:
     """Write the PNG plots of a run into ``out_dir``; the lab curves, when given, are overlaid."""
-    plt = _figure()
+    plt = pyplot()
     data = np.array(history_rows, dtype=float)
     col = {name: data[:, k] for k, name in enumerate(COLUMNS)}
     written = []
@@ -213,7 +237,6 @@ def plot_history(out_dir, history_rows, drained: bool, lab: dict | None = None) 
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        _save(fig, Path(out_dir) / name)
-        plt.close(fig)
+        save_png(fig, Path(out_dir) / name)
         written.append(name)
     return written

@@ -66,13 +66,27 @@ def write_json(path, obj: dict) -> None:
     write_atomic(path, (json.dumps(_clean(obj), indent=2) + "\n").encode())
 
 
+def _cell(x) -> str:
+    if x is None:
+        return ""
+    if isinstance(x, str):
+        return x
+    if isinstance(x, (bool, np.bool_)):
+        return str(bool(x))
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    x = float(x)
+    return repr(x) if math.isfinite(x) else ""
+
+
 def write_csv(path, columns, rows) -> None:
-    """CSV with a header row; non-finite values are written empty."""
+    """CSV with a header row, written atomically: numbers to the last digit (``repr``), text as it is,
+    None and non-finite values empty."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)
     for r in rows:
-        w.writerow(["" if (isinstance(x, float) and not math.isfinite(x)) else repr(float(x)) for x in r])
+        w.writerow([_cell(x) for x in r])
     write_atomic(path, buf.getvalue().encode())
 
 

@@ -25,7 +25,6 @@ summary figures, wall times) and ``DIR/sweep.json`` are rewritten atomically aft
 from __future__ import annotations
 
 import contextlib
-import csv
 import datetime
 import difflib
 import fcntl
@@ -45,7 +44,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import config, experiments, results
+from . import config, experiments, report, results
 
 FORMAT, VERSION = "grainlab-sweep", 1
 SPEC_KEYS = ("name", "preset", "seeds", "base", "grid", "runs")
@@ -63,7 +62,7 @@ FIGURES = (  # table column: how it is read from summary.json
     ("lab_rms_q_kPa", ("lab", "q_kPa", "rms")), ("lab_rms_volumetric_strain", ("lab", "volumetric_strain", "rms")),
     ("steps", ("steps",)), ("run_wall_clock_s", ("wall_clock_s",)),
 )
-TAIL = ("task_wall_clock_s", "attempts", "resumes", "worker")
+TAIL = ("grainlab", "task_wall_clock_s", "attempts", "resumes", "worker")
 ATTEMPTS = "attempts.jsonl"  # one line per start or resume of the run by a sweep task
 
 
@@ -101,7 +100,7 @@ def _local_path(value: str, folder: Path) -> str:
 
 
 def read_spec(path) -> dict:
-    """The spec at ``path``, parsed and checked (not yet expanded): ``ValueError`` naming the field."""
+    """The spec at ``path``, parsed (:func:`expand` checks it): ``ValueError`` if it is not a TOML file."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"spec {str(path)!r}: no such file")
@@ -151,17 +150,21 @@ def expand(spec: dict, out) -> list[Job]:
     for i, entry in enumerate(entries):
         where = f"runs[{i}]"
         _fields(_table(entry, where), where, RUN_KEYS)
-        twice = set(entry) & set(grid)
+        twice = set(entry) & (set(grid) | ({"seed"} if seeds else set()))
         if twice:
-            raise ValueError(f"{where}.{sorted(twice)[0]}: also in [grid]; set each field in one place")
+            k = sorted(twice)[0]
+            raise ValueError(f"{where}.{k}: also in [grid]{' or seeds' if k == 'seed' else ''}; set each field in one "
+                             "place")
         for combo in combos:
             for seed in seeds or [None]:
                 values = {**base, **{k: v for k, v in entry.items() if k not in RUN_KEYS}, **combo}
                 if seed is not None:
                     values["seed"] = seed
-                for k in ("psd", "shapes"):  # files named relative to the spec
-                    if isinstance(values.get(k), str) and (folder / values[k]).is_file():
-                        values[k] = _local_path(values[k], folder)
+                for k in ("psd", "shapes"):  # files named relative to the spec (shapes: a comma-separated list)
+                    if isinstance(values.get(k), str):
+                        names = values[k].split(",") if k == "shapes" else [values[k]]
+                        if all((folder / f).is_file() for f in names):
+                            values[k] = ",".join(_local_path(f, folder) for f in names)
                 varying = {**{k: v for k, v in entry.items() if k not in RUN_KEYS}, **combo}
                 if seed is not None:
                     varying["seed"] = seed
@@ -172,13 +175,12 @@ def expand(spec: dict, out) -> list[Job]:
                     if not isinstance(lab, str):
                         raise ValueError(f"{where}.lab = {lab!r}: must be the path of a lab CSV file")
                     lab = _local_path(lab, folder)
-                    from .report import read_lab
-
-                    read_lab(lab)  # columns checked before anything runs
+                    report.read_lab(lab)  # columns checked before anything runs
                 job = make_job(cfg, out, lab, str(entry.get("label", "")), varying)
                 if job.id in seen:
-                    raise ValueError(f"{where}: the same run as {seen[job.id]} (same config and lab file)")
-                seen[job.id] = where
+                    raise ValueError(f"{source}: the same run as {seen[job.id]} (same config and lab file; a value "
+                                     "listed twice?)")
+                seen[job.id] = source[len("spec, "):]
                 jobs.append(job)
     return jobs
 
@@ -199,8 +201,10 @@ def make_job(cfg: dict, out, lab: str | None = None, label: str = "", varied: di
     """A :class:`Job` for resolved ``cfg`` in sweep folder ``out``."""
     varied = dict(varied or {})
     digest = run_id(cfg, lab)
-    return Job(id=digest, folder=Path(out) / "runs" / f"{_slug(varied, label)}-{digest}", config=cfg, lab=lab,
-               label=label, varied=varied)
+    runs = Path(out).resolve() / "runs"  # absolute: workers elsewhere do not share this working folder
+    existing = sorted(runs.glob(f"*-{digest}")) if runs.is_dir() else []  # the same run named by another spec
+    folder = existing[0] if existing else runs / f"{_slug(varied, label)}-{digest}"
+    return Job(id=digest, folder=folder, config=cfg, lab=lab, label=label, varied=varied)
 
 
 # -- one run, on a worker ----------------------------------------------------------------------------
@@ -233,7 +237,7 @@ def row_of(job: Job, summary: dict | None, error: str = "", task_s: float | None
     for name, keys in FIGURES:
         row[name] = _dig(summary, keys) if summary else None
     attempts = job.folder / ATTEMPTS
-    row.update(task_wall_clock_s=task_s, attempts=len(attempts.read_text().splitlines()) if attempts.is_file() else 0,
+    row.update(grainlab=summary.get("grainlab") if summary else None, task_wall_clock_s=task_s, attempts=len(attempts.read_text().splitlines()) if attempts.is_file() else 0,
                resumes=len(summary.get("resumes", [])) if summary else 0, worker=worker)
     return row
 
@@ -264,15 +268,25 @@ def execute(job: Job, threads: int = 1, retry_failed: bool = False) -> dict:
         if resumable:
             try:
                 summary = experiments.resume(folder, progress=False)
-            except ValueError as e:  # started by another grainlab, or damaged: start it again
-                if "in use by another" in str(e):
-                    raise
+            except ValueError as e:
+                if "in use by another" in str(e):  # a task still running elsewhere (a cancelled one, a lost worker)
+                    return row_of(job, {"status": "interrupted"}, error=f"{e}; run the sweep again when it ends",
+                                  task_s=time.perf_counter() - t0, worker=worker)
+                failed = _read_summary(folder)
+                if failed and failed.get("status") == "failed":  # the resumed run failed: keep that failure
+                    return row_of(job, failed, error=str(e), task_s=time.perf_counter() - t0, worker=worker)
+                # otherwise not resumable (started by another grainlab, a damaged record): start it again
         if summary is None:
             summary = experiments.run_triaxial(job.config, folder, overwrite=True, progress=False, lab=job.lab)
         return row_of(job, summary, task_s=time.perf_counter() - t0, worker=worker)
     except Exception as e:  # noqa: BLE001 - fault isolation: any error becomes this run's failure
-        return row_of(job, _read_summary(job.folder) or {"status": "failed"}, error=f"{type(e).__name__}: {e}",
-                      task_s=time.perf_counter() - t0, worker=worker) | {"status": "failed"}
+        return failed_row(job, e, time.perf_counter() - t0, worker)
+
+
+def failed_row(job: Job, error: BaseException, task_s=None, worker: str = "") -> dict:
+    """The row of a run whose task raised ``error`` (its folder's summary, if any, for the figures)."""
+    return row_of(job, _read_summary(job.folder) or {"status": "failed"}, error=f"{type(error).__name__}: {error}",
+                  task_s=task_s, worker=worker) | {"status": "failed"}
 
 
 # -- the sweep, on the client ------------------------------------------------------------------------
@@ -290,13 +304,7 @@ def write_table(out: Path, rows: list[dict]) -> None:
     import pyarrow.parquet as pq
 
     cols = _columns(rows)
-    text = io.StringIO()
-    w = csv.writer(text, lineterminator="\n")
-    w.writerow(cols)
-    for r in rows:
-        w.writerow(["" if v is None or (isinstance(v, float) and not math.isfinite(v)) else
-                    repr(v) if isinstance(v, float) else v for v in (r.get(c) for c in cols)])
-    results.write_atomic(out / "table.csv", text.getvalue().encode())
+    results.write_csv(out / "table.csv", cols, [[r.get(c) for c in cols] for r in rows])
     arrays = {}
     for c in cols:
         values = [r.get(c) for r in rows]
@@ -309,6 +317,17 @@ def write_table(out: Path, rows: list[dict]) -> None:
     buf = io.BytesIO()
     pq.write_table(pa.table(arrays), buf)
     results.write_atomic(out / "table.parquet", buf.getvalue())
+
+
+def _previous_rows(out: Path) -> dict:
+    """The rows of the folder's table from earlier sweeps (typed, from the Parquet copy), by run id."""
+    import pyarrow.parquet as pq
+
+    path = out / "table.parquet"
+    try:
+        return {r["run"]: r for r in pq.read_table(path).to_pylist()} if path.is_file() else {}
+    except Exception:  # noqa: BLE001 - a damaged table: rebuilt from this sweep's runs
+        return {}
 
 
 def read_table(out) -> list[dict]:
@@ -329,7 +348,9 @@ class Sweeper:
     def __init__(self, out, scheduler: str | None = None, workers: int | None = None, threads_per_run: int = 1,
                  client=None, progress: bool | None = None, timeout: float = CONNECT_TIMEOUT,
                  dashboard: str = ":8787"):
-        self.out = Path(out)
+        self.out = Path(out).resolve()
+        if self.out.exists() and not self.out.is_dir():
+            raise ValueError(f"--out {str(out)!r}: exists and is not a folder")
         self.threads = int(threads_per_run)
         if self.threads < 1:
             raise ValueError(f"--threads-per-run = {threads_per_run!r}: must be an integer >= 1")
@@ -341,6 +362,7 @@ class Sweeper:
         self.progress, self.timeout, self.dashboard = progress, timeout, dashboard
         self.cluster = None
         self._lock = None
+        self.previous = {}  # the table's rows from earlier sweeps into the folder
         self.jobs, self.rows = {}, {}  # every job run by this sweeper, and its row (the table holds them all)
 
     def __enter__(self):
@@ -351,6 +373,7 @@ class Sweeper:
         except OSError:
             self._lock.close()
             raise ValueError(f"--out {str(self.out)!r}: a sweep is already running in this folder") from None
+        self.previous = _previous_rows(self.out)
         return self
 
     def __exit__(self, *exc):
@@ -410,12 +433,12 @@ class Sweeper:
             client = self.connect()
             info.update(scheduler=client.scheduler.address, dashboard=client.dashboard_link, workers=self.n_workers)
 
-        def save(final=False):
-            table = [rows[i] for i in self.jobs]
+        def save(final=False):  # the table lists every run of the folder, this sweep's last
+            table = [r for i, r in self.previous.items() if i not in self.jobs] + [rows[i] for i in self.jobs]
             write_table(self.out, table)
             counts = {s: sum(r["status"] == s for r in table) for s in ("complete", "failed", "interrupted",
                                                                           "pending")}
-            info.update(counts=counts, wall_clock_s=time.time() - t0,
+            info.update(runs=len(table), counts=counts, wall_clock_s=time.time() - t0,
                         finished=datetime.datetime.now().isoformat(timespec="seconds") if final else None)
             results.write_json(self.out / "sweep.json", info)
 
@@ -441,8 +464,7 @@ class Sweeper:
                     try:
                         rows[job.id] = f.result()
                     except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the task's workers kept dying
-                        rows[job.id] = row_of(job, _read_summary(job.folder) or {"status": "failed"},
-                                              error=f"{type(e).__name__}: {e}") | {"status": "failed"}
+                        rows[job.id] = failed_row(job, e)
                     bar.update(1)
                 if batch:
                     save()
@@ -456,9 +478,12 @@ class Sweeper:
                 bar.set_postfix_str(f"running {running}, failed {failed}", refresh=True)
         finally:
             bar.close()
-            for f in futures:
+            for f, job in futures.items():
                 if not f.done():
-                    f.cancel()
+                    f.cancel()  # a task already running on an external cluster's worker finishes there
+                    if (job.folder / "run.json").is_file() and rows[job.id]["status"] != "failed":
+                        rows[job.id] |= {"status": "interrupted", "error": "the sweep stopped before this run "
+                                                                          "finished; run the sweep again to resume it"}
             save(final=True)
         return [rows[j.id] for j in jobs]
 
