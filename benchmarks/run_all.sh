@@ -30,3 +30,4 @@ else
 fi
 python benchmarks/compare.py "$out"
 python benchmarks/checkpoint_bench.py > "$out/checkpoint.jsonl"
+python benchmarks/sweep_bench.py --out "$out/sweep.json"

@@ -11,7 +11,8 @@ differing by their sample seed. Three ways are timed, in this order, on a warm N
   end (cluster start, worker start-up and the Numba cache read in each worker, every run), with the
   cluster's start reported apart.
 
-Runs per hour = runs / wall time × 3600. The result is one JSON object (stdout and ``--out``).
+Runs per hour = runs / wall time × 3600; ``mean_run_s`` is a run's own wall time (its summary's), alone
+and beside the other workers' runs. The result is one JSON object (stdout and ``--out``).
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ def _sweep(cfgs, root: Path, workers: int) -> tuple[float, float]:
         with sweep.Sweeper(root, client=client, progress=False) as sw:
             rows = sw.run(jobs, name="bench")
         assert all(r["status"] == "complete" for r in rows), [r["error"] for r in rows]
-        return time.perf_counter() - t0, started
+        return time.perf_counter() - t0, started, sum(r["run_wall_clock_s"] for r in rows) / len(rows)
     finally:
         client.close()
         cluster.close()
@@ -81,12 +82,13 @@ def main(argv=None) -> int:
         experiments.run_triaxial(cfgs[0], root / "warm-up", progress=False)  # compile or read the cache first
         times = {"serial-1thread": _serial(cfgs, root / "s1", 1),
                  "serial-all-threads": _serial(cfgs, root / "sall", numba.config.NUMBA_NUM_THREADS)}
-        times["sweep"], cluster_start = _sweep(cfgs, root / "sweep", cores)
+        times["sweep"], cluster_start, run_in_sweep = _sweep(cfgs, root / "sweep", cores)
     finally:
         shutil.rmtree(root, ignore_errors=True)
     result = {"benchmark": "sweep", "grainlab": __version__, "runs": args.runs, "n": args.n,
               "axial_strain": args.axial_strain, "cores": cores, "workers": cores, "machine": platform.platform(),
               "python": sys.version.split()[0], "wall_s": times, "cluster_start_s": cluster_start,
+              "mean_run_s": {"serial-1thread": times["serial-1thread"] / args.runs, "sweep": run_in_sweep},
               "runs_per_hour": {k: args.runs / v * 3600 for k, v in times.items()},
               "sweep_speedup": {k: times[k] / times["sweep"] for k in ("serial-1thread", "serial-all-threads")}}
     text = json.dumps(result, indent=1)

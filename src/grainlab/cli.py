@@ -303,7 +303,7 @@ def _sweep(args) -> int:
     from . import sweep
 
     rows = sweep.sweep(args.spec, args.out, retry_failed=args.retry_failed, **_cluster(args))
-    counts = {s: sum(r["status"] == s for r in rows) for s in ("complete", "failed", "interrupted", "pending")}
+    counts = sweep.status_counts(rows)
     print(json.dumps({"out": args.out, "runs": len(rows), **counts, "table": f"{args.out}/table.csv"}))
     return 0 if counts["complete"] == len(rows) else 1
 

@@ -28,7 +28,8 @@ from .triaxial import COLUMNS
 E0_SPHERES, E0_POLYHEDRA = 0.668, 0.671  # Section 3.4: the calibration tests, σ3 = 400 and 200 kPa
 DM04_DRAINED = {"peak_q_kPa": 1190.0, "peak_axial_strain": 0.043, "volumetric_strain_20": -0.08}  # e0 0.668, 400 kPa
 DM04_UNDRAINED = {"e0": 0.849, "q_15_kPa": 980.0, "p_min_kPa": 290.0}  # compression, p0 400 kPa
-QUICK = {"spheres": {"n": 400, "psd": "uniform-1.7"}, "polyhedra": {"n": 150}}
+# quick samples; 150 polyhedra tune their porosity too noisily for the default ±0.002
+QUICK = {"spheres": {"n": 400, "psd": "uniform-1.7"}, "polyhedra": {"n": 150, "porosity_tol": 0.005}}
 QUICK_STRAIN, QUICK_POROSITY = 0.01, 0.44
 REV_TOL = {"peak_q": 0.05, "volumetric_strain": 0.005}  # against the largest N: relative, absolute
 ROUNDINGS = (0.0001, 0.01, 0.5)  # Table 4, Fig. 9
@@ -204,7 +205,9 @@ def _check_fig6(res, quick):
     gap = [r.row["n_c"] - r.row["n_b"] for r in done]
     t = [r.row["run_wall_clock_s"] for r in done]
     ok = None if len(done) < 2 else abs(gap[-1]) < abs(gap[0]) and _ordered(t, decreasing=False)
-    return {"porosity_gap_n_c_minus_n_b": {str(r.config["n"]): g for r, g in zip(done, gap)},
+    rev = rev_criterion(res)
+    return {"rev_criterion": rev.get("criterion"), "smallest_converged_n": rev.get("smallest_converged_n"),
+            "porosity_gap_n_c_minus_n_b": {str(r.config["n"]): g for r, g in zip(done, gap)},
             "time_s": {str(r.config["n"]): v for r, v in zip(done, t)},
             "time_note": "whole run (preparation and loading), one Numba thread per run, on this machine; the paper's "
                          "times are PFC on 8 cores",
@@ -594,7 +597,7 @@ def run(names, out, quick: bool = False, lab=None, **cluster) -> dict:
     """Rerun the figures ``names`` (or ``["all"]``) into ``out``; returns {figure: its figure.json}.
     ``lab``: a lab CSV of the sphere calibration test, overlaid on fig8 and fig17. ``cluster``:
     :class:`sweep.Sweeper`'s options (scheduler, workers, threads_per_run, client, progress, timeout)."""
-    names = check_names(names)
+    asked, names = list(names), check_names(names)
     out = Path(out)
     if lab is not None and not set(names) & set(CALIBRATION_FIGURES):
         raise ValueError(f"--lab {str(lab)!r}: only the calibration figures ({', '.join(CALIBRATION_FIGURES)}) take a "
@@ -607,7 +610,7 @@ def run(names, out, quick: bool = False, lab=None, **cluster) -> dict:
         for _, cfg in runs:
             job = sweep.make_job(cfg, out, varied=_varied(cfg, runs))
             jobs.setdefault(job.id, job)
-    title = "paper-" + ("all" if len(names) == len(FIGURES) else "-".join(names))
+    title = "paper-" + "-".join(asked)
     with sweep.Sweeper(out, **cluster) as sw:
         rows = {r["run"]: r for r in sw.run(list(jobs.values()), name=title)} if jobs else {}
     written = {}
@@ -622,7 +625,7 @@ def run(names, out, quick: bool = False, lab=None, **cluster) -> dict:
         extra = DRAW.get(fig.panels, _draw_curves)(fig, res, folder, quick,
                                                    lab_curves if name in CALIBRATION_FIGURES else None)
         measured = {**fig.check(res, quick), **extra}
-        if quick and res:
+        if quick and res and "quick mode" not in measured["verdict_text"]:
             measured["verdict_text"] += " (quick mode: small samples to 1 % strain, not the paper's tests)"
         info = {"figure": name, "caption": fig.caption, "section": fig.section, "model": fig.model,
                 "statement": fig.statement, "quick": quick, "grainlab": __version__,

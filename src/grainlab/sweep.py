@@ -436,8 +436,7 @@ class Sweeper:
         def save(final=False):  # the table lists every run of the folder, this sweep's last
             table = [r for i, r in self.previous.items() if i not in self.jobs] + [rows[i] for i in self.jobs]
             write_table(self.out, table)
-            counts = {s: sum(r["status"] == s for r in table) for s in ("complete", "failed", "interrupted",
-                                                                          "pending")}
+            counts = status_counts(table)
             info.update(runs=len(table), counts=counts, wall_clock_s=time.time() - t0,
                         finished=datetime.datetime.now().isoformat(timespec="seconds") if final else None)
             results.write_json(self.out / "sweep.json", info)
@@ -488,8 +487,17 @@ class Sweeper:
         return [rows[j.id] for j in jobs]
 
 
+STATUSES = ("complete", "failed", "interrupted", "pending")
+
+
+def status_counts(rows) -> dict:
+    """How many of ``rows`` have each status."""
+    rows = list(rows)
+    return {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+
+
 def _progress_line(name: str, rows: dict, finished: int, todo: int, elapsed: float) -> str:
-    counts = {s: sum(r["status"] == s for r in rows.values()) for s in ("complete", "failed")}
+    counts = status_counts(rows.values())
     eta = elapsed / finished * (todo - finished) if finished else math.nan
     left = "?" if not math.isfinite(eta) else str(datetime.timedelta(seconds=round(eta)))
     return (f"grainlab sweep {name}: {counts['complete']} complete, {counts['failed']} failed, "
