@@ -14,7 +14,6 @@ at the lab's strains (the model read by linear interpolation, :func:`grainlab.re
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -236,14 +235,7 @@ def _params_text(row: dict, params) -> str:
 def read_set(path) -> dict:
     """The contact parameters of a TOML file (``best.toml`` of a calibration, or any config file)."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"--set {str(path)!r}: no such file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"--set {str(path)!r}: not valid TOML ({e})") from None
-    except OSError as e:
-        raise ValueError(f"--set {str(path)!r}: not readable ({e.strerror})") from None
+    data = config.load_toml(path, "--set")
     found = {k: data[k] for k in CONTACT if k in data}
     if not found:
         raise ValueError(f"--set {str(path)!r}: names none of {', '.join(CONTACT)}")

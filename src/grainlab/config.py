@@ -132,16 +132,21 @@ def _unknown(name: str, source: str) -> ValueError:
     return ValueError(f"unknown parameter {name!r} ({source}){hint}")
 
 
-def read_toml(path) -> dict:
+def load_toml(path, label: str = "config") -> dict:
+    """The TOML file at ``path`` as a dict; ``ValueError`` naming ``label`` and the file otherwise."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"config {str(path)!r}: no such file")
+        raise ValueError(f"{label} {str(path)!r}: no such file")
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"config {str(path)!r}: not valid TOML ({e})") from None
+        raise ValueError(f"{label} {str(path)!r}: not valid TOML ({e})") from None
     except OSError as e:
-        raise ValueError(f"config {str(path)!r}: not readable ({e.strerror})") from None
+        raise ValueError(f"{label} {str(path)!r}: not readable ({e.strerror})") from None
+
+
+def read_toml(path) -> dict:
+    data = load_toml(path)
     preset = data.pop("preset", None)
     if preset is not None and not isinstance(preset, str):
         raise ValueError(f"config {str(path)!r}: preset = {preset!r}: must be a preset name")

@@ -39,7 +39,6 @@ import os
 import re
 import sys
 import time
-import tomllib
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -102,12 +101,7 @@ def _local_path(value: str, folder: Path) -> str:
 def read_spec(path) -> dict:
     """The spec at ``path``, parsed (:func:`expand` checks it): ``ValueError`` if it is not a TOML file."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"spec {str(path)!r}: no such file")
-    try:
-        spec = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"spec {str(path)!r}: not valid TOML ({e})") from None
+    spec = config.load_toml(path, "spec")
     spec.setdefault("name", path.stem)
     spec["folder"] = str(path.resolve().parent)
     return spec
