@@ -196,6 +196,9 @@ def test_lab_files_without_the_needed_columns(tmp_path):
     p = _cli("calibrate", "--lab", str(lab), "--params", "mu", "--bounds", "0.2:0.8", "--out", str(tmp_path / "o"))
     assert p.returncode == 2 and "no volumetric_strain column" in p.stderr and p.stderr.count("\n") == 1
     assert calibration.read_lab(lab, {"q": 1.0, "ev": 0.0})["q_kPa"].tolist() == [100.0, 150.0]
+    (tmp_path / "percent.csv").write_text("axial_strain,q_kPa,volumetric_strain\n1.0,100,0.1\n2.0,150,0.0\n")
+    p = _cli("calibrate", "--lab", str(tmp_path / "percent.csv"), "--params", "mu", "--bounds", "0.2:0.8", "--out", "o")
+    assert p.returncode == 2 and "axial_strain must be in [0, 0.9] (a fraction, compression > 0)" in p.stderr
     (tmp_path / "bad.csv").write_text("strain,q\n0.01,100\n")
     p = _cli("calibrate", "--lab", str(tmp_path / "bad.csv"), "--params", "mu", "--bounds", "0.2:0.8", "--out", "o")
     assert p.returncode == 2 and "needs a header with axial_strain" in p.stderr
