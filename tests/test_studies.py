@@ -294,7 +294,7 @@ def test_polyhedral_figures_plan_their_runs_from_the_paper():
 
 @pytest.mark.slow
 def test_polyhedral_figures_quick(tmp_path, dask_client):
-    """Every polyhedral figure in quick mode (150 polyhedra to 1 %): about 15 minutes on 2 cores."""
+    """Every polyhedral figure in quick mode (150 polyhedra to 1 %): about 20 minutes on 2 cores."""
     written = paper.run(["polyhedra"], tmp_path, quick=True, client=dask_client, progress=False)
     for name, f in written.items():
         assert f["failed_runs"] == 0, (name, f["runs"])
