@@ -17,6 +17,7 @@ from urllib.parse import quote
 
 import numpy as np
 
+from .report import read_history
 from .results import read_csv_rows, write_atomic
 
 CSS = """body{font-family:system-ui,sans-serif;max-width:72em;margin:1em auto;padding:0 1em;color:#222}
@@ -128,22 +129,15 @@ def _json(folder: Path, name: str) -> dict:
 
 
 def _history(folder: Path):
-    """history.csv as (header, rows of strings, dict of float columns); empty when the file is missing."""
+    """history.csv as (header, rows of strings); empty when the file is missing."""
     path = folder / "history.csv"
     rows = read_csv_rows(path, f"report {str(folder)!r}: history") if path.is_file() else []
-    if not rows:
-        return [], [], {}
-    header = list(rows[0])
-    try:
-        data = np.array([[r[c] or "nan" for c in header] for r in rows], dtype=float)
-    except ValueError:
-        raise ValueError(f"report {str(folder)!r}: history.csv has a non-numeric value") from None
-    return header, rows, dict(zip(header, data.T))
+    return (list(rows[0]) if rows else []), rows
 
 
 def _figure_png(draw) -> bytes:
     """PNG bytes of a matplotlib figure drawn by ``draw(plt)`` (Agg backend)."""
-    from .report import png_bytes, pyplot
+    from .report import png_bytes, pyplot  # matplotlib only when a figure is drawn
 
     return png_bytes(draw(pyplot()), dpi=100)
 
@@ -154,7 +148,7 @@ def _run(folder: Path):
     has_summary = (folder / "summary.json").is_file()
     s = _json(folder, "summary.json") if has_summary else {}
     status = s.get("status", "running or stopped (no summary.json)")
-    header, rows, _ = _history(folder)
+    header, rows = _history(folder)
     parts = [f"<h1>Run {_e(folder.name)}: {_e(status)}</h1>"]
     if (folder.parent.parent / "sweep.json").is_file():
         parts.append(f"<p>Part of sweep <a href=\"../../report.html\">{_e(folder.parent.parent.name)}</a></p>")
@@ -273,7 +267,7 @@ def _sweep(folder: Path, out: Path):
     for r in rows:
         if r.get("status") == "complete" and r.get("folder"):
             try:
-                col = _history(folder / r["folder"])[2]
+                col = read_history(folder / r["folder"]) or {}
             except ValueError as e:
                 skipped.append(str(e))
                 continue
