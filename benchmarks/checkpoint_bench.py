@@ -15,9 +15,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from grainlab import __version__, checkpoint, measure
-from grainlab.bench import bench_simulation
-from grainlab.triaxial import Triaxial
+from grainlab import __version__
+from grainlab.experiments import checkpoint
+from grainlab.engine import measure
+from grainlab.studies.bench import bench_simulation
+from grainlab.lab.triaxial import Triaxial
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""Cost of the core narrow phase (grainlab.shapes.gjk.core_query) per query, cold and warm.
+"""Cost of the core narrow phase (grainlab.engine.narrowphase.core_query) per query, cold and warm.
 
 Three templates like the paper's Group 1 (Table 1): random convex hulls of 128, 78 and 203 points on
 ellipsoids of aspect ratio 2.3, 1.59 and 1.85 (L1 : L2 : L3 = AR : 1 : 0.8), scaled to a volume-equivalent
@@ -81,7 +81,7 @@ def _kernel(core_query=None):
     from numba import njit
 
     if core_query is None:
-        from grainlab.shapes.gjk import core_query
+        from grainlab.engine.narrowphase import core_query
 
     @njit(cache=False)
     def run(verts, vstart, nstart, nbr, pos, quat, size, shape, g, hint, out_dist, out_iters, out_status):
@@ -206,7 +206,7 @@ def _time(tab, runs, pos, quat, size, shape, g0, h0, repeat):
 def _compile_times():
     """First-call time of core_query in fresh processes: empty cache (compile) and filled cache (load)."""
     code = ("import time, numpy as np\n"
-            "from grainlab.shapes.gjk import core_query\n"
+            "from grainlab.engine.narrowphase import core_query\n"
             "from grainlab.shapes.table import adjacency\n"
             "v = np.array([[1.,1,1],[1,-1,-1],[-1,1,-1],[-1,-1,1]])\n"
             "ns, nb = adjacency(np.array([[0,1,2],[0,3,1],[0,2,3],[1,3,2]]), 4)\n"
@@ -238,7 +238,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
-    from grainlab.shapes.gjk import EPA_MAX_ITER, GJK_MAX_ITER, core_query  # noqa: F401
+    from grainlab.engine.narrowphase import EPA_MAX_ITER, GJK_MAX_ITER, core_query  # noqa: F401
 
     import_s = time.perf_counter() - t0
     tab = _table()

@@ -14,11 +14,11 @@ a child process with Numba's JIT disabled, the module's functions wrapped by cou
 per support of D) and climbs that moved, GJK and EPA runs, EPA face planes, buffers allocated (np.empty),
 certified-path attempts. ``--kernel`` also times interaction.polyhedron_forces itself on the packing's
 state, and the whole DEM step, with the current narrow phase and (given ``--baseline``) with a copy of
-grainlab.interaction built on the baseline. Timings are CPU time of the timing thread (the shared cores'
+grainlab.engine.interaction built on the baseline. Timings are CPU time of the timing thread (the shared cores'
 other loads do not count), best of ``--repeat``, the variants interleaved. Output: JSON to ``--out`` (or
 stdout).
 
-Numba's cache does not follow imports: grainlab.interaction's cached kernels keep the narrow phase they
+Numba's cache does not follow imports: grainlab.engine.interaction's cached kernels keep the narrow phase they
 were compiled with, and loading them makes that old code answer even direct calls of core_query in the
 same process (same symbol names). So this refuses to run while those cache entries are older than
 gjk.py (delete them: src/grainlab/__pycache__/interaction.polyhedron_*).
@@ -42,7 +42,7 @@ import numpy as np
 def _module(path):
     """The module of a gjk.py file: grainlab's own by its name (never loaded twice under another name, which
     would mix entries into its Numba cache), any other copy under a stable private name."""
-    import grainlab.shapes.gjk as own
+    import grainlab.engine.narrowphase as own
 
     if Path(path).resolve() == Path(own.__file__).resolve():
         return own
@@ -86,8 +86,8 @@ def _loop(core_query):
 
 
 def _check_cache():
-    import grainlab.interaction as inter
-    import grainlab.shapes.gjk as gjk
+    import grainlab.engine.interaction as inter
+    import grainlab.engine.narrowphase as gjk
 
     src = Path(gjk.__file__).stat().st_mtime
     stale = [str(f) for f in (Path(inter.__file__).parent / "__pycache__").glob("interaction.polyhedron_*.nb*")
@@ -100,8 +100,10 @@ def _check_cache():
 def packing_queries(sample, steps):
     """The queries of the next DEM step of ``sample`` after ``steps`` steps: a dict of arrays."""
     _check_cache()
-    from grainlab import experiments, preparation, results
-    from grainlab.simulation import NARROW_TOL
+    from grainlab import experiments
+    from grainlab.lab import preparation
+    from grainlab.io import results
+    from grainlab.engine.simulation import NARROW_TOL
 
     arrays, meta = results.load_sample(sample)
     sim = preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
@@ -149,12 +151,12 @@ def time_modules(modules, Q, repeat, sel):
 # -- the pair kernel and the step, before / after ----------------------------------------------------------------
 
 def _interaction_with(gjk_path, tmp):
-    """A copy of grainlab.interaction whose kernels call the gjk module at ``gjk_path``."""
-    import grainlab.interaction as inter
+    """A copy of grainlab.engine.interaction whose kernels call the gjk module at ``gjk_path``."""
+    import grainlab.engine.interaction as inter
 
     base = _module(gjk_path)
     src = Path(inter.__file__).read_text()
-    src = src.replace("from .law import", "from grainlab.law import")
+    src = src.replace("from .law import", "from grainlab.engine.law import")
     src = src.replace("from .shapes.gjk import core_query, support", f"from {base.__name__} import core_query, support")
     path = Path(tmp) / f"_interaction_{base.__name__}.py"
     path.write_text(src)
@@ -165,12 +167,15 @@ def kernel_times(sample, steps, repeat, baseline=None, tmp="/tmp"):
     """ms per call of interaction.polyhedron_forces (pairs and walls) on the packing's state (the warm-start caches and
     the shear history restored before each call, so that every call does the same next step), one thread,
     and ms per DEM step over 20 steps (all kernels; each variant from the same start); with ``baseline``,
-    also the same with grainlab.interaction built on that gjk.py."""
+    also the same with grainlab.engine.interaction built on that gjk.py."""
     import numba
 
-    import grainlab.simulation as simulation
-    from grainlab import experiments, interaction, preparation, results
-    from grainlab.simulation import NARROW_TOL
+    import grainlab.engine.simulation as simulation
+    from grainlab import experiments
+    from grainlab.engine import interaction
+    from grainlab.lab import preparation
+    from grainlab.io import results
+    from grainlab.engine.simulation import NARROW_TOL
 
     numba.set_num_threads(1)
     arrays, meta = results.load_sample(sample)
@@ -315,7 +320,7 @@ def main(argv=None, quiet=False):
 
     import tempfile
 
-    import grainlab.shapes.gjk as gjk
+    import grainlab.engine.narrowphase as gjk
 
     Q = packing_queries(args.sample, args.steps)
     m = len(Q["qi"])

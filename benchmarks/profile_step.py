@@ -32,9 +32,10 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from grainlab import bench, interaction
-from grainlab.simulation import NARROW_TOL
-from grainlab.integrator import advance, advance_rigid
+from grainlab.studies import bench
+from grainlab.engine import interaction
+from grainlab.engine.simulation import NARROW_TOL
+from grainlab.engine.integrator import advance, advance_rigid
 
 FLOPS_PER_PAIR = 256  # floating-point operations of one row of interaction._sphere_block, counted by hand
 DIV_SQRT_PER_PAIR = 8  # of which divisions and square roots (4 + 4; 2 more when a row slips)
@@ -170,7 +171,7 @@ def triaxial_profile(n: int, steps: int) -> dict:
     """A drained compression at I = 1e-4 on the benchmark packing: rebuilds per step, the cost of a
     recorded row, and the loop's cost per step against that of the plain compiled loop (no drive, no
     rows, no checks) measured right after on the same sample."""
-    from grainlab.triaxial import Triaxial
+    from grainlab.lab.triaxial import Triaxial
 
     sim = bench.bench_simulation(n)
     sim.run(20)

@@ -7,7 +7,7 @@ differing by their sample seed. Three ways are timed, in this order, on a warm N
 
 - ``serial-1thread``: one process, one run after another, 1 Numba thread each;
 - ``serial-all-threads``: the same with every core's thread for each run (what one would do without a sweep);
-- ``sweep``: ``grainlab.sweep`` on a LocalCluster of one worker process per core, 1 thread per run; end to
+- ``sweep``: ``grainlab.studies.sweep`` on a LocalCluster of one worker process per core, 1 thread per run; end to
   end (cluster start, worker start-up and the Numba cache read in each worker, every run), with the
   cluster's start reported apart.
 
@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numba
 
-from grainlab import __version__, experiments, sweep
+from grainlab import __version__, experiments
+from grainlab.studies import sweep
 
 
 def _configs(runs, n, strain):

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 import grainlab as gl
-from grainlab import measure, packing
+from grainlab.engine import measure
+from grainlab.lab import packing
 
 
 PAPER = gl.ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)  # Table 3

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grainlab import bench
-from grainlab.simulation import Simulation
-from grainlab.state import spheres
-from grainlab.walls import box
+from grainlab.studies import bench
+from grainlab.engine.simulation import Simulation
+from grainlab.engine.state import spheres
+from grainlab.engine.walls import box
 
 ROOT = Path(__file__).resolve().parents[1]
 

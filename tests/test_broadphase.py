@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from grainlab.broadphase import brute_force_pairs, grid, neighbour_pairs, wall_pairs
-from grainlab.walls import box
+from grainlab.engine.broadphase import brute_force_pairs, grid, neighbour_pairs, wall_pairs
+from grainlab.engine.walls import box
 
 
 def _same(a, b):

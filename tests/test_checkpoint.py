@@ -8,9 +8,11 @@ import pytest
 
 import grainlab as gl
 from conftest import compacted
-from grainlab import checkpoint, measure, results
-from grainlab.simulation import SimulationError
-from grainlab.triaxial import Triaxial
+from grainlab.experiments import checkpoint
+from grainlab.engine import measure
+from grainlab.io import results
+from grainlab.engine.simulation import SimulationError
+from grainlab.lab.triaxial import Triaxial
 
 
 @pytest.fixture(scope="module")
@@ -163,7 +165,7 @@ def test_runaway_kinetic_energy_stops_the_test_with_a_diagnosis(base):
 
 
 def test_a_tuning_store_replays_finished_compactions_exactly(tmp_path):
-    from grainlab import packing, preparation
+    from grainlab.lab import packing, preparation
 
     radius = packing.uniform_radii(150, 1e-3, 1.7, np.random.default_rng(1))
     args = (radius, 0.475, 100e3, gl.ContactLaw())  # between the μ = 0 and μ = 0.1 porosities: two or more tries

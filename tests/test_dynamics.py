@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import grainlab as gl
-from grainlab import measure
-from grainlab.law import pair_stiffness, wall_stiffness
+from grainlab.engine import measure
+from grainlab.engine.law import pair_stiffness, wall_stiffness
 
 G = 9.81
 RHO = 2650.0
@@ -306,7 +306,7 @@ def test_evaluate_forces_gives_the_forces_of_the_next_step_and_changes_no_state(
 def test_the_time_step_estimate_is_that_of_each_body_and_nan_stays_nan():
     """Per body, sqrt(m/k) and sqrt(I/k_r) with k the sum over its listed pairs and walls (Eqs. 3, 6, 7),
     against the formula written out here; a NaN mass must give a NaN estimate, not a finite one."""
-    from grainlab.integrator import body_timesteps
+    from grainlab.engine.integrator import body_timesteps
 
     r = np.array([1e-3, 1.5e-3])
     p = gl.spheres([[0, 0, 1.1e-3], [0, 0, 3.7e-3]], r)  # a pair 0.1 mm apart, body 0 0.1 mm above the floor

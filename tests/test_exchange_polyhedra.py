@@ -6,12 +6,14 @@ import json
 import numpy as np
 import pytest
 
-from grainlab import cli, experiments, formats, preparation, results
+from grainlab import cli, experiments
+from grainlab.io import formats, results
+from grainlab.lab import preparation
 from grainlab.shapes import shapefile, toyoura
 from grainlab.shapes.table import ShapeTable
-from grainlab.simulation import Simulation
-from grainlab.state import polyhedra, rotation_matrices
-from grainlab.walls import box
+from grainlab.engine.simulation import Simulation
+from grainlab.engine.state import polyhedra, rotation_matrices
+from grainlab.engine.walls import box
 
 N = 20
 HI = np.array([8.5e-3, 8.5e-3, 11e-3])

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from grainlab import config
-from grainlab.triaxial import COLUMNS
+from grainlab.experiments import config
+from grainlab.lab.triaxial import COLUMNS
 
 
 def _cli(*args, cwd=None):
@@ -168,7 +168,7 @@ def test_reports_vtk_plots_and_lab_overlay(sample, tmp_path):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "excess_pore_pressure.png" not in summary["plots"]  # drained path
     assert len(summary["plots"]) == 5
-    from grainlab import results
+    from grainlab.io import results
 
     arrays, _ = results.load_sample(sample)
     for name in ("initial.vtk", "peak.vtk", "final.vtk"):
@@ -198,7 +198,7 @@ def test_prepare_from_a_user_grading(tmp_path):
     out = tmp_path / "s.npz"
     r = _cli("prepare", "--n", "200", "--porosity", "0.47", "--p0", "100e3", "--psd", str(grading), "--out", str(out))
     assert r.returncode == 0, r.stderr
-    from grainlab import results
+    from grainlab.io import results
 
     arrays, meta = results.load_sample(out)
     d = 2 * arrays["radius"]
@@ -213,7 +213,7 @@ def test_prepare_by_deposition_from_the_cli(tmp_path):
     r = _cli("prepare", "--method", "deposition", "--n", "200", "--psd", "uniform-1.7", "--porosity", "0.48", "--p0", "100e3",
              "--porosity-tol", "0.004", "--out", str(out))
     assert r.returncode == 0, r.stderr
-    from grainlab import results
+    from grainlab.io import results
 
     _, meta = results.load_sample(out)
     assert meta["config"]["method"] == "deposition"
@@ -224,7 +224,7 @@ def test_prepare_by_deposition_from_the_cli(tmp_path):
 
 
 def test_wall_friction_and_time_step_safety_options_reach_the_loading(sample, tmp_path):
-    from grainlab import checkpoint
+    from grainlab.experiments import checkpoint
 
     out = tmp_path / "rough"
     r = _cli("triaxial", *SMALL, *FAST, "--sample", str(sample), "--axial-strain", "0.002", "--wall-friction",
@@ -239,7 +239,8 @@ def test_wall_friction_and_time_step_safety_options_reach_the_loading(sample, tm
 
 
 def test_default_grading_is_toyoura_and_pinned_only_when_a_file():
-    from grainlab import experiments, psd
+    from grainlab import experiments
+    from grainlab.lab import grading as psd
 
     cfg = experiments.check_inputs({"n": 2000})
     assert cfg["psd"] == "toyoura" and experiments.grading_file(cfg) is None

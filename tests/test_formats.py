@@ -7,7 +7,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from grainlab import cli, experiments, formats, results
+from grainlab import cli, experiments
+from grainlab.io import formats, results
 
 RNG = np.random.default_rng(3)
 
@@ -23,7 +24,7 @@ def sample(tmp_path_factory):
             radius.append(r)
     pos, radius = np.array(pos), np.array(radius)
     lo, hi = np.zeros(3), np.array([0.02, 0.02, 0.03])
-    from grainlab.walls import box
+    from grainlab.engine.walls import box
 
     w = box(lo, hi)
     path = tmp_path_factory.mktemp("fmt") / "s.npz"

@@ -1,4 +1,4 @@
-"""Narrow phase on the cores (grainlab.shapes.gjk) against coal's GJK/EPA, exact constructions and brute force.
+"""Narrow phase on the cores (grainlab.engine.narrowphase) against coal's GJK/EPA, exact constructions and brute force.
 
 Tolerances (L = min(s_i, s_j), the smaller body's scale; templates are about unit size):
 
@@ -46,7 +46,7 @@ import pytest
 from numba import njit
 from scipy.spatial.transform import Rotation
 
-from grainlab.shapes.gjk import (BAND, EPA_MAX_ITER, FP_FLOOR, GJK_MAX_ITER, _certified_facet, _contact_face,
+from grainlab.engine.narrowphase import BAND, EPA_MAX_ITER, FP_FLOOR, GJK_MAX_ITER, _certified_facet, _contact_face
                                  _rotation, _support_d, core_query, core_query_capped, support)
 from grainlab.shapes.table import ShapeTable, hull
 

@@ -10,7 +10,8 @@ from urllib.parse import quote, unquote
 
 import pytest
 
-from grainlab import experiments, htmlreport
+from grainlab import experiments
+from grainlab.studies import htmlreport
 
 CFG = {"preset": "paper-spheres", "n": 400, "psd": "uniform-1.7", "porosity": 0.44, "p0": 400e3,
        "axial_strain": 0.01, "record_every": 0.002}

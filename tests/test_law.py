@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from grainlab import interaction
-from grainlab.law import ContactLaw, linear_rolling, pair_stiffness, wall_stiffness
+from grainlab.engine import interaction
+from grainlab.engine.law import ContactLaw, linear_rolling, pair_stiffness, wall_stiffness
 
 EMOD, RATIO = 450e6, 3.0
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import grainlab as gl
-from grainlab import measure
+from grainlab.engine import measure
 
 
 def _cubic(k=3, r=1e-3, squeeze=1e-6):

@@ -8,8 +8,12 @@ import sys
 import numpy as np
 import pytest
 
-from grainlab import checkpoint, cli, config, experiments, measure, results
-from grainlab.triaxial import Triaxial
+from grainlab.experiments import checkpoint, config
+from grainlab import cli, experiments
+from grainlab.engine import measure
+from grainlab.io import results
+from grainlab.lab import preparation
+from grainlab.lab.triaxial import Triaxial
 
 # small and loose so that the first compaction is accepted (porosity_tol) and the test stays short; radius
 # growth instead of the preset's walls compaction, which takes 1.6 times the steps
@@ -36,7 +40,7 @@ def sample(tmp_path_factory):
 def test_a_polyhedral_sample_stores_its_shapes_and_reloads_identically(sample):
     arrays, meta = results.load_sample(sample)
     assert set(results.POLYHEDRON_ARRAYS) <= set(arrays)
-    sim = experiments.preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    sim = preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
     assert sim.rigid and sim.shapes.n == 3
     p = sim.particles
     assert np.array_equal(p.pos, arrays["pos"]) and np.array_equal(p.quat, arrays["quat"])
@@ -66,10 +70,10 @@ def test_drained_triaxial_on_polyhedra_writes_the_usual_result_folder(sample, tm
 
 def test_polyhedra_vtk_has_one_polyhedron_cell_per_body(sample, tmp_path):
     vtk = pytest.importorskip("vtk")
-    from grainlab import report
+    from grainlab.experiments import report
 
     arrays, meta = results.load_sample(sample)
-    sim = experiments.preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    sim = preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
     path = tmp_path / "s.vtk"
     report.write_vtk(path, sim)
     reader = vtk.vtkUnstructuredGridReader()
@@ -94,7 +98,7 @@ def _loaded(sample, threads):
 
     arrays, meta = results.load_sample(sample)
     cfg = {**meta["config"], "inertial_number": 1e-3, "axial_strain": 0.004, "record_every": 1e-3}
-    sim = experiments.preparation.sample_simulation(arrays, experiments.law_of(cfg))
+    sim = preparation.sample_simulation(arrays, experiments.law_of(cfg))
     old = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
@@ -126,7 +130,7 @@ def test_polyhedra_are_bit_identical_across_thread_counts_and_through_a_checkpoi
 
 def test_fabric_of_polyhedra_uses_the_contact_normals(sample):
     arrays, meta = results.load_sample(sample)
-    sim = experiments.preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    sim = preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
     nrm = measure.contact_normals(sim)
     assert nrm.shape[0] == int(measure.active_pairs(sim).sum()) > 0
     assert np.allclose(np.linalg.norm(nrm, axis=1), 1.0)

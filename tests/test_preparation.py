@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 import grainlab as gl
-from grainlab import measure, packing, preparation, results
+from grainlab.engine import measure
+from grainlab.lab import packing, preparation
+from grainlab.io import results
 
 LAW = gl.ContactLaw(emod=450e6, kn_ks=3.0, mu=0.6, mu_r=0.38)
 

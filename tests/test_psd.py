@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from grainlab import config, psd
+from grainlab.experiments import config
+from grainlab.lab import grading as psd
 
 CURVE = "diameter_mm,percent_passing\n0.10,0\n0.15,10\n0.20,50\n0.25,90\n0.30,100\n"
 
@@ -60,7 +61,7 @@ def test_builtin_toyoura_grading_is_the_shared_published_curve():
 
 def test_uniform_grading_gives_the_radii_of_grainlab_0_1():
     got = 0.5 * psd.diameters("uniform-1.7", 500, np.random.default_rng(4))
-    from grainlab import packing
+    from grainlab.lab import packing
 
     np.testing.assert_array_equal(got, packing.uniform_radii(500, 1e-3, 1.7, np.random.default_rng(4)))
     assert psd.is_file("my.csv") and not psd.is_file("toyoura") and not psd.is_file("uniform-1.2")

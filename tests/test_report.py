@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from grainlab import packing, report
-from grainlab.broadphase import brute_force_pairs
-from grainlab.triaxial import COLUMNS
+from grainlab.lab import packing
+from grainlab.experiments import report
+from grainlab.engine.broadphase import brute_force_pairs
+from grainlab.lab.triaxial import COLUMNS
 
 
 def test_lab_comparison_rms_peak_and_end_against_hand_made_curves():

@@ -10,8 +10,10 @@ import time
 import numpy as np
 import pytest
 
-from grainlab import checkpoint, config, experiments
-from grainlab.triaxial import Triaxial
+from grainlab.experiments import checkpoint, config
+from grainlab import experiments
+from grainlab.experiments import driver
+from grainlab.lab.triaxial import Triaxial
 
 SMALL = {"n": 300, "psd": "uniform-1.7", "porosity": 0.45, "p0": 100e3, "seed": 2}  # uniform: fewer compactions
 # I = 1e-3 (tests only, 10× the quasi-static default) to 3 % strain: about 14 000 steps, 61 rows, 3 s
@@ -105,7 +107,7 @@ def test_sigterm_checkpoints_and_stops_then_resumes(sample, reference, tmp_path)
     assert f"grainlab resume {out}" in summary["reason"]
     tx, _, _ = checkpoint.read_latest(out)
     assert len(tx.history) == summary["rows"] == summary["last_checkpoint"]["rows"] >= 5  # saved at the stop
-    with experiments._locked(out):  # another process runs there
+    with driver._locked(out):  # another process runs there
         r = _cli("resume", str(out))
         assert r.returncode == 2 and "in use by another grainlab process" in r.stderr
     blob = (out / checkpoint.NAME).read_bytes()
@@ -215,7 +217,7 @@ def test_a_killed_prepare_replays_its_finished_compactions_when_run_again(tmp_pa
     proc.wait(timeout=60)
     assert not out.exists()
     assert _cli(*args, "--out", str(out)).returncode == 0
-    from grainlab import results
+    from grainlab.io import results
 
     (a, meta_a), (b, meta_b) = results.load_sample(out), results.load_sample(ref)
     for k in a:

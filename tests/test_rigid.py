@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import grainlab as gl
-from grainlab import measure
-from grainlab.law import wall_stiffness
+from grainlab.engine import measure
+from grainlab.engine.law import wall_stiffness
 from grainlab.shapes.polyhedron import polyhedron
 from grainlab.shapes.table import ShapeTable
-from grainlab.state import polyhedra, rotation_matrices
+from grainlab.engine.state import polyhedra, rotation_matrices
 
 G = 9.81
 RHO = 2650.0
@@ -189,7 +189,7 @@ def test_two_stacked_boxes_push_with_kn_times_the_overlap_of_eq_1(turn):
     """Face-to-face boxes overlapping by δ: the force is Kn·δ (Eq. 2, Kn from Eq. 3 with the
     volume-equivalent radii) along the face normal, the contact point halfway along it; a rigid rotation
     of the pair rotates the force and leaves its magnitude (objectivity of the geometry)."""
-    from grainlab.law import pair_stiffness
+    from grainlab.engine.law import pair_stiffness
 
     shape = _box(1.0, 0.9, 0.8)
     table = ShapeTable.of([shape])

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import grainlab as gl
-from grainlab import measure, packing
+from grainlab.engine import measure
+from grainlab.lab import packing
 
 pytestmark = pytest.mark.slow
 
@@ -66,7 +67,7 @@ def test_energy_conserved_over_a_long_frictionless_run():
 
 def test_gravity_deposition_gives_an_isotropic_sphere_fabric():
     """The paper (Section 2.4, Fig. 14): spheres start isotropic whatever the preparation method."""
-    from grainlab import preparation
+    from grainlab.lab import preparation
 
     radius = packing.uniform_radii(3000, 1e-3, 1.7, np.random.default_rng(8))
     sim = preparation._deposit(radius, 2, gl.ContactLaw(), 0.3, 0.0, 400e3, 0.01, 0.01)

@@ -13,8 +13,9 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from grainlab import calibration, config, htmlreport, paper, sweep
-from grainlab.triaxial import COLUMNS
+from grainlab.studies import calibration, htmlreport, paper, sweep
+from grainlab.experiments import config
+from grainlab.lab.triaxial import COLUMNS
 
 
 def _cli(*args):

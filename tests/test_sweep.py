@@ -13,7 +13,8 @@ import time
 
 import pytest
 
-from grainlab import experiments, sweep
+from grainlab import experiments
+from grainlab.studies import sweep
 
 # A run of ~5 s: 400 spheres, narrow grading, loose, 1 % of axial strain
 TINY = {"preset": "paper-spheres", "n": 400, "psd": "uniform-1.7", "porosity": 0.44, "axial_strain": 0.01,

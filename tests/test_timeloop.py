@@ -7,10 +7,10 @@ import copy
 import numpy as np
 import pytest
 
-from grainlab import measure, timeloop
-from grainlab.servo import StressServo
-from grainlab.triaxial import Triaxial
-from grainlab.walls import constant_volume, set_axial
+from grainlab.engine import measure, timeloop
+from grainlab.engine.servo import StressServo
+from grainlab.lab.triaxial import Triaxial
+from grainlab.engine.walls import constant_volume, set_axial
 
 
 def _state(sim):

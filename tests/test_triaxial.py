@@ -8,8 +8,8 @@ import pytest
 
 import grainlab as gl
 from conftest import PAPER, compacted
-from grainlab import measure
-from grainlab.triaxial import COLUMNS, Triaxial
+from grainlab.engine import measure
+from grainlab.lab.triaxial import COLUMNS, Triaxial
 
 def _sample(mu_prep, seed=3, n=500, p0=100e3):
     return compacted(n, seed, mu_prep, p0)
@@ -113,7 +113,7 @@ def test_bad_paths_and_targets(dense):
 
 
 def test_friction_angle_and_shear_strain_closed_forms():
-    from grainlab.triaxial import friction_angle, shear_strain
+    from grainlab.lab.triaxial import friction_angle, shear_strain
 
     for phi in (20.0, 30.0, 41.5):  # Rankine: σ1/σ3 = tan²(45° + φ/2)
         kp = math.tan(math.radians(45.0 + phi / 2.0)) ** 2

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from grainlab.triaxial import COLUMNS, History, friction_angle, shear_strain
+from grainlab.lab.triaxial import COLUMNS, History, friction_angle, shear_strain
 
 HERE = Path(__file__).resolve().parent
 DIGESTS = HERE.parent / "results" / "fidelity"

@@ -30,9 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
-from grainlab import config, experiments, formats, preparation, results
-from grainlab.triaxial import COLUMNS, Triaxial
-from grainlab.walls import box_corners
+from grainlab.experiments import config
+from grainlab import experiments
+from grainlab.io import formats, results
+from grainlab.lab import preparation
+from grainlab.lab.triaxial import COLUMNS, Triaxial
+from grainlab.engine.walls import box_corners
 
 HERE = Path(__file__).resolve().parent
 

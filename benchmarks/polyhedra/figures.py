@@ -25,7 +25,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from grainlab.results import write_atomic  # noqa: E402
+from grainlab.io.results import write_atomic  # noqa: E402
 from grainlab.shapes import toyoura  # noqa: E402
 from grainlab.shapes.render import ROUNDINGS, _camera, _panel  # noqa: E402
 
@@ -187,9 +187,9 @@ def outline_figure(group1, path) -> None:
 
 def sample_figure(sample, path) -> None:
     from grainlab.experiments import law_of
-    from grainlab.preparation import sample_simulation
-    from grainlab.report import render_sample
-    from grainlab.results import load_sample
+    from grainlab.lab.preparation import sample_simulation
+    from grainlab.experiments.report import render_sample
+    from grainlab.io.results import load_sample
 
     arrays, meta = load_sample(sample)
     render_sample(path, sample_simulation(arrays, law_of(meta["config"])))

@@ -19,10 +19,10 @@ try:
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
 
-from .law import ContactLaw
-from .simulation import Simulation, SimulationError
-from .state import Particles, spheres
-from .walls import Walls, box, walls
+from grainlab.engine.law import ContactLaw
+from grainlab.engine.simulation import Simulation, SimulationError
+from grainlab.engine.state import Particles, spheres
+from grainlab.engine.walls import Walls, box, walls
 
 __all__ = ["ContactLaw", "Simulation", "SimulationError", "Particles", "spheres", "Walls", "box", "walls",
            "__version__"]

@@ -1,3 +1,3 @@
-from .cli import entry
+from grainlab.cli import entry
 
 entry()

@@ -493,8 +493,8 @@ def lift(polygon, l3_over_l2: float = 0.75, n_vertices: int = 128, seed: int = 0
     The result is centred on the hull's centroid, x along the long axis. Raises ValueError for a bad outline,
     ``l3_over_l2`` outside (0, 1] or ``n_vertices`` < 4.
     """
-    from .polyhedron import mass_properties
-    from .table import hull
+    from grainlab.shapes.polyhedron import mass_properties
+    from grainlab.shapes.table import hull
 
     p = validate(polygon, "outline")
     ratio = float(l3_over_l2)

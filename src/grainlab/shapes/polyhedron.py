@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .table import hull
+from grainlab.shapes.table import hull
 
 _FOUR_THIRDS_PI = 4.0 * math.pi / 3.0
 

@@ -53,7 +53,7 @@ def fibonacci_sphere(n: int) -> np.ndarray:
 def display_mesh(shape) -> tuple[np.ndarray, np.ndarray, bool]:
     """(vertices, triangles, is_core) drawn for ``shape``: the core, or the hull of the core vertices offset
     by a small sphere of radius ``shape.rounding`` (see the module docstring)."""
-    from .table import hull
+    from grainlab.shapes.table import hull
 
     v = np.asarray(shape.verts, dtype=np.float64)
     r = float(shape.rounding)

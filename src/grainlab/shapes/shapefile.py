@@ -36,7 +36,7 @@ import tempfile
 
 import numpy as np
 
-from .polyhedron import Polyhedron, polyhedron
+from grainlab.shapes.polyhedron import Polyhedron, polyhedron
 
 FORMAT = "grainlab-shape"
 VERSION = 1

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import outline as _outline
+from grainlab.shapes import outline as _outline
 
 ROUNDING = 0.0001  # Table 5, Sets 1 and 2
 L3_OVER_L2 = 0.75  # Section 2.3
@@ -116,7 +116,7 @@ def outline(particle: str) -> np.ndarray:
 
 
 def _group1(spec: Spec, version: str):
-    from .polyhedron import polyhedron
+    from grainlab.shapes.polyhedron import polyhedron
 
     poly = outline(spec.particle)
     levels = _outline.lift_levels(poly, L3_OVER_L2, spec.n_vertices)
@@ -137,7 +137,7 @@ def _group1(spec: Spec, version: str):
 
 
 def _group2(spec: Spec, g1, version: str):
-    from .polyhedron import polyhedron
+    from grainlab.shapes.polyhedron import polyhedron
 
     v = np.array(g1.verts)
     long_axis = int(np.argmax(np.ptp(v, axis=0)))  # the L1 axis of the principal frame
@@ -159,7 +159,7 @@ def generate(version: str | None = None) -> list:
     """The six shapes [g1-P1, g1-P2, g1-P3, g2-P1, g2-P2, g2-P3] built from scratch (see the module docstring);
     ``version`` is the grainlab version stamped in their meta (default: this one)."""
     if version is None:
-        from .. import __version__ as version
+        from grainlab import __version__ as version
 
     g1 = [_group1(SPECS[p], version) for p in PARTICLES]
     g2 = [_group2(SPECS[p], s, version) for p, s in zip(PARTICLES, g1)]
@@ -174,7 +174,7 @@ def build(out_dir, version: str | None = None) -> list[Path]:
     shipped files' own, to check that this code still reproduces them after a version bump."""
     import os
 
-    from . import shapefile
+    from grainlab.shapes import shapefile
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -211,7 +211,7 @@ def canonical_name(text: str) -> str:
 
 def load(text: str):
     """The shipped shape ``text`` (see :func:`canonical_name`) as a Polyhedron (relative rounding 0.0001)."""
-    from . import shapefile
+    from grainlab.shapes import shapefile
 
     key = canonical_name(text)
     with resources.as_file(data_dir() / f"{key}.json") as path:

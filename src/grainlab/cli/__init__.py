@@ -1,0 +1,5 @@
+"""The command line: ``grainlab COMMAND ...`` (:func:`main`, :func:`entry`)."""
+
+from grainlab.cli.commands import build_parser, entry, main
+
+__all__ = ["build_parser", "entry", "main"]

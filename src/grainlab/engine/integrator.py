@@ -1,0 +1,235 @@
+"""Leapfrog (velocity-Verlet equivalent) integration with local non-viscous damping, and time steps.
+
+One kernel per step, in parallel over bodies: complete each body's resultant with the reactions of the
+pairs where it is second, in a fixed order (deterministic, no atomics; the interaction kernels summed
+gravity and the rest), apply Cundall's local damping (PFC's default), then
+
+    v(t+dt/2) = v(t−dt/2) + dt·(F + F_d)/(s·m),   x(t+dt) = x(t) + dt·v(t+dt/2),
+    F_d,k = −α·|F_k|·sign(v_k)  (per component; the same for torques and ω),
+
+with ``s`` the density-scaling factor of the body (inertia only: gravity uses the true mass). Spheres
+spin with ω += dt·(T + T_d)/(s·I); their orientation is not tracked (nothing depends on it; PFC's
+default too), so a sphere's quaternion keeps its initial value. Other rigid bodies
+(:func:`advance_rigid`) carry their angular momentum and turn by a symplectic splitting.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from grainlab.engine.law import pair_stiffness, wall_stiffness
+from grainlab.engine.state import SPHERE
+
+
+@njit(cache=True, inline="always")
+def _damped(force, v, alpha):
+    """F − α·|F|·sign(v), without branches (the sign of a velocity component is unpredictable)."""
+    sign = (1.0 if v > 0.0 else 0.0) - (1.0 if v < 0.0 else 0.0)
+    return force - sign * (alpha * abs(force))
+
+
+@njit(cache=True, inline="always")
+def _gather(p, force, torque, back_start, back, f, tj):
+    """Resultant force and torque on body p: what the interaction kernel summed on it (gravity, its
+    first-body rows, its wall rows), then the reactions of the rows where it is second, in row order."""
+    fx, fy, fz = force[p, 0], force[p, 1], force[p, 2]
+    tx, ty, tz = torque[p, 0], torque[p, 1], torque[p, 2]
+    for s in range(back_start[p], back_start[p + 1]):
+        e = back[s]
+        fx -= f[e, 0]
+        fy -= f[e, 1]
+        fz -= f[e, 2]
+        tx += tj[e, 0]
+        ty += tj[e, 1]
+        tz += tj[e, 2]
+    return fx, fy, fz, tx, ty, tz
+
+
+@njit(cache=True, parallel=True)
+def gather(force, torque, back_start, back, f, tj):
+    """Complete ``force``/``torque`` with the second-body reactions, without moving the bodies."""
+    for p in prange(force.shape[0]):
+        fx, fy, fz, tx, ty, tz = _gather(p, force, torque, back_start, back, f, tj)
+        force[p, 0], force[p, 1], force[p, 2] = fx, fy, fz
+        torque[p, 0], torque[p, 1], torque[p, 2] = tx, ty, tz
+
+
+@njit(cache=True, inline="always")
+def _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_pos, move_limit2):
+    """Leapfrog on the centre of mass with local damping; returns (moved beyond the skin, non-finite)."""
+    im = dt / (mass_scale[p] * mass[p])
+    vx = vel[p, 0] + _damped(fx, vel[p, 0], alpha) * im
+    vy = vel[p, 1] + _damped(fy, vel[p, 1], alpha) * im
+    vz = vel[p, 2] + _damped(fz, vel[p, 2], alpha) * im
+    vel[p, 0], vel[p, 1], vel[p, 2] = vx, vy, vz
+    force[p, 0], force[p, 1], force[p, 2] = fx, fy, fz
+    xp = pos[p, 0] + vx * dt
+    yp = pos[p, 1] + vy * dt
+    zp = pos[p, 2] + vz * dt
+    pos[p, 0], pos[p, 1], pos[p, 2] = xp, yp, zp
+    ddx = xp - ref_pos[p, 0]
+    ddy = yp - ref_pos[p, 1]
+    ddz = zp - ref_pos[p, 2]
+    moved = ddx * ddx + ddy * ddy + ddz * ddz > move_limit2
+    return moved, not (math.isfinite(xp + yp + zp) and math.isfinite(vx + vy + vz))
+
+
+@njit(cache=True, parallel=True)
+def advance(pos, vel, omega, force, torque, mass, inertia, mass_scale, back_start, back, f, tj, alpha, dt, ref_pos,
+            move_limit2):
+    """One step for every sphere. Returns (bodies moved farther than sqrt(move_limit2) from ``ref_pos``,
+    bodies with a non-finite state)."""
+    n = pos.shape[0]
+    n_moved = 0
+    n_nonfinite = 0
+    for p in prange(n):
+        fx, fy, fz, tx, ty, tz = _gather(p, force, torque, back_start, back, f, tj)
+        torque[p, 0], torque[p, 1], torque[p, 2] = tx, ty, tz
+        ii = dt / (mass_scale[p] * inertia[p, 0])
+        wx = omega[p, 0] + _damped(tx, omega[p, 0], alpha) * ii
+        wy = omega[p, 1] + _damped(ty, omega[p, 1], alpha) * ii
+        wz = omega[p, 2] + _damped(tz, omega[p, 2], alpha) * ii
+        omega[p, 0], omega[p, 1], omega[p, 2] = wx, wy, wz
+        moved, bad = _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_pos, move_limit2)
+        if moved:
+            n_moved += 1
+        if bad or not math.isfinite(wx + wy + wz):
+            n_nonfinite += 1
+    return n_moved, n_nonfinite
+
+
+@njit(cache=True, inline="always")
+def _spin(q0, q1, q2, q3, l0, l1, l2, axis, angle):
+    """Free rotation about body axis ``axis`` by ``angle``: q ← q ⊗ (cos ½θ, sin ½θ e_axis), and the
+    body-frame angular momentum turns the other way, L_b ← R_axis(−θ) L_b."""
+    ch = math.cos(0.5 * angle)
+    sh = math.sin(0.5 * angle)
+    co = math.cos(angle)
+    si = math.sin(angle)
+    if axis == 0:
+        q0, q1, q2, q3 = ch * q0 - sh * q1, ch * q1 + sh * q0, ch * q2 + sh * q3, ch * q3 - sh * q2
+        l1, l2 = co * l1 + si * l2, co * l2 - si * l1
+    elif axis == 1:
+        q0, q1, q2, q3 = ch * q0 - sh * q2, ch * q1 - sh * q3, ch * q2 + sh * q0, ch * q3 + sh * q1
+        l0, l2 = co * l0 - si * l2, co * l2 + si * l0
+    else:
+        q0, q1, q2, q3 = ch * q0 - sh * q3, ch * q1 + sh * q2, ch * q2 - sh * q1, ch * q3 + sh * q0
+        l0, l1 = co * l0 + si * l1, co * l1 - si * l0
+    return q0, q1, q2, q3, l0, l1, l2
+
+
+@njit(cache=True, inline="always")
+def rotate(q0, q1, q2, q3, x, y, z, sign):
+    """Rotate (x, y, z) by q (sign = 1: body → world) or by its conjugate (sign = −1: world → body)."""
+    a, b, c = sign * q1, sign * q2, sign * q3
+    tx = 2.0 * (b * z - c * y)
+    ty = 2.0 * (c * x - a * z)
+    tz = 2.0 * (a * y - b * x)
+    return x + q0 * tx + b * tz - c * ty, y + q0 * ty + c * tx - a * tz, z + q0 * tz + a * ty - b * tx
+
+
+@njit(cache=True, parallel=True)
+def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, mass_scale, back_start, back, f, tj,
+                  alpha, dt, ref_pos, move_limit2):
+    """One step for every rigid body with a full inertia tensor (principal moments ``inertia`` in the
+    body frame). Translation as for spheres. Rotation: the world angular momentum takes the damped
+    torque kick, L(t+dt/2) = L(t−dt/2) + dt·(T + T_d), then the free rotation over dt is the symmetric
+    splitting of Dullweber, Leimkuhler & McLachlan (1997) about the principal axes, 1-2-3-2-1 with
+    half steps on axes 1 and 2: symplectic, time-reversible and second-order accurate, with |L| kept
+    exactly. ω(t+dt/2) = Q I⁻¹ Qᵀ L is stored for the contacts and the damping of the next step."""
+    n = pos.shape[0]
+    n_moved = 0
+    n_nonfinite = 0
+    for p in prange(n):
+        fx, fy, fz, tx, ty, tz = _gather(p, force, torque, back_start, back, f, tj)
+        torque[p, 0], torque[p, 1], torque[p, 2] = tx, ty, tz
+        lx = angmom[p, 0] + _damped(tx, omega[p, 0], alpha) * dt
+        ly = angmom[p, 1] + _damped(ty, omega[p, 1], alpha) * dt
+        lz = angmom[p, 2] + _damped(tz, omega[p, 2], alpha) * dt
+        angmom[p, 0], angmom[p, 1], angmom[p, 2] = lx, ly, lz
+        q0, q1, q2, q3 = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
+        l0, l1, l2 = rotate(q0, q1, q2, q3, lx, ly, lz, -1.0)
+        s = mass_scale[p]
+        i0, i1, i2 = s * inertia[p, 0], s * inertia[p, 1], s * inertia[p, 2]
+        h = 0.5 * dt
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 0, h * l0 / i0)
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 1, h * l1 / i1)
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 2, dt * l2 / i2)
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 1, h * l1 / i1)
+        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 0, h * l0 / i0)
+        qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        q0, q1, q2, q3 = q0 / qn, q1 / qn, q2 / qn, q3 / qn
+        quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3] = q0, q1, q2, q3
+        wx, wy, wz = rotate(q0, q1, q2, q3, l0 / i0, l1 / i1, l2 / i2, 1.0)
+        omega[p, 0], omega[p, 1], omega[p, 2] = wx, wy, wz
+        moved, bad = _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_pos, move_limit2)
+        if moved:
+            n_moved += 1
+        if bad or not math.isfinite(wx + wy + wz):
+            n_nonfinite += 1
+    return n_moved, n_nonfinite
+
+
+@njit(cache=True)
+def _body_timesteps(size, radius, kind, mass, mass_scale, inertia, pi, pj, wp, emod, kn_ks):
+    """:func:`body_timesteps` on the arrays."""
+    n = size.shape[0]
+    rigid = False
+    for p in range(n):
+        rigid = rigid or kind[p] != SPHERE
+    kt = np.zeros(n)
+    kr = np.zeros(n)
+    for k in range(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        kn, ks, krr, rm = pair_stiffness(emod, kn_ks, size[i], size[j])
+        kt[i] += max(kn, ks)
+        kt[j] += max(kn, ks)
+        kr[i] += max(kn, ks) * radius[i] ** 2 if rigid else ks * radius[i] ** 2 + krr
+        kr[j] += max(kn, ks) * radius[j] ** 2 if rigid else ks * radius[j] ** 2 + krr
+    for k in range(wp.shape[0]):
+        p = wp[k]
+        kn, ks, krr, rm = wall_stiffness(emod, kn_ks, size[p])
+        kt[p] += max(kn, ks)
+        kr[p] += max(kn, ks) * radius[p] ** 2 if rigid else ks * radius[p] ** 2 + krr
+    out = np.empty(n)
+    for p in range(n):
+        if kt[p] == 0.0:  # no neighbour: one contact with an equal sphere (Eq. 3 with R1 = R2 = r)
+            r = size[p]
+            kn = emod * math.pi * r / 2.0
+            ks = kn / kn_ks
+            kt[p] = max(kn, ks)
+            kr[p] = max(kn, ks) * radius[p] ** 2 if rigid else ks * r**2 + ks * (r / 2.0) ** 2
+        i_min = _nan_min(_nan_min(inertia[p, 0], inertia[p, 1]), inertia[p, 2])
+        out[p] = _nan_min(math.sqrt(mass[p] * mass_scale[p] / kt[p]), math.sqrt(i_min * mass_scale[p] / kr[p]))
+    return out
+
+
+@njit(cache=True, inline="always")
+def _nan_min(a, b):
+    """min(a, b) that is NaN if either is (as np.minimum): a bad input must not give a finite time step."""
+    return a if a < b or a != a else b
+
+
+def body_timesteps(particles, contacts, law) -> np.ndarray:
+    """PFC-style estimate sqrt(s·m_i / k_i) per body [n] (s), the smaller of translation and rotation.
+
+    k_i sums max(Kn, Ks) over the body's neighbour pairs, touching or not (every contact it can make
+    before the next rebuild), with Kn from the volume-equivalent radii (Eq. 3); the rotational
+    stiffness sums Ks·R² + Kr for spheres and max(Kn, Ks)·R² for other bodies (a contact anywhere up to
+    the bounding radius R loading the rotation). A body without any counts one contact with an equal
+    sphere, which bounds its free flight. Leapfrog is stable for dt < sqrt(2 m / k) on a single
+    contact, so the estimate carries a margin of √2 before any safety factor. Non-spheres: the
+    smallest principal inertia.
+    """
+    p = particles
+    return _body_timesteps(p.size, p.radius, p.kind, p.mass, p.mass_scale, p.inertia, contacts.pi, contacts.pj,
+                           contacts.wp, law.emod, law.kn_ks)
+
+
+def critical_timestep(particles, contacts, law) -> float:
+    """The smallest of :func:`body_timesteps`, s."""
+    return float(body_timesteps(particles, contacts, law).min()) if particles.n else math.inf

@@ -1,0 +1,269 @@
+"""Sample preparation (Section 2.4), with the preparation friction tuned so that the porosity at p0
+hits a target. Method 1: isotropic compaction of a contact-free cloud. Method 2: deposition of a random cloud under
+enhanced gravity, top wall brought onto the grains, isotropic compression to p0.
+
+Porosity at p0 grows with the friction during compaction. Repeated compactions of the same seeded
+cloud bracket the friction that gives the target and narrow the bracket (regula falsi pulled towards
+bisection, robust to the scatter of n(μ)) until the porosity is within ``tol``. The test friction is
+then restored and the sample re-equilibrated at p0 by the six servo walls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from grainlab.engine import measure
+from grainlab.lab import packing
+from grainlab.engine.law import ContactLaw
+from grainlab.io.results import SAMPLE_ARRAYS
+from grainlab.engine.simulation import Simulation
+from grainlab.engine.state import polyhedra, spheres
+from grainlab.validate import check_number
+from grainlab.engine.walls import box
+
+PAPER_BOX = (0.2, 0.2, 0.3)  # m, Section 2.4
+
+
+@dataclass
+class Preparation:
+    """What a preparation did: the friction tried at each compaction and the porosity it gave."""
+
+    target: float
+    tries: list = field(default_factory=list)  # (compaction μ, porosity, steps)
+    mu_compaction: float = float("nan")
+    mu_r_compaction: float = 0.0
+    steps: int = 0
+
+
+def _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, by):
+    """Method 1 for one pair of frictions: growth (or walls moving in) and six-wall servo to p0."""
+    rng = np.random.default_rng(seed)
+    parts, lo, hi = packing.lattice_cloud(radius, aspect=(2.0, 2.0, 3.0), rng=rng)
+    return packing.compact(parts, lo, hi, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r), p0,
+                           stress_tol=stress_tol, unbalanced_tol=unbalanced_tol, by=by,
+                           shapes=packing.table_of(radius))
+
+
+def _frictions(t: float, mu_max: float, mu_r_max: float) -> tuple[float, float]:
+    """The preparation frictions for the tuning knob t in [0, 2]: μ rises first, then μr."""
+    return mu_max * min(t, 1.0), mu_r_max * max(t - 1.0, 0.0)
+
+
+POROSITY_MEASURES = {  # which porosity a preparation targets (issue 9 compares both readings of Section 2.4)
+    "global": lambda sim: measure.porosity(sim.particles, measure.box_volume(sim.walls)),  # n_b, Eq. 14
+    "local": measure.local_porosity,  # n_c, Eq. 15: the central measurement sphere, free of the wall layers
+}
+
+
+def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
+          max_tries: int, stress_tol: float, unbalanced_tol: float, what: str,
+          store=None, target_measure: str = "global") -> tuple[Simulation, Preparation]:
+    """Tune the preparation frictions of ``make(mu, mu_r) -> sim`` until the porosity at p0 is within
+    ``tol``: one knob t in [0, 2] raises the friction μ up to ``mu_max``, then the rolling friction μr
+    up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t. ``target_measure`` names
+    the porosity that must hit the target (:data:`POROSITY_MEASURES`). ``store`` (a
+    :class:`grainlab.experiments.checkpoint.TuningStore`) replays the compactions a previous attempt finished."""
+    porosity = check_number("porosity", porosity, 0.0, 1.0, lo_open=True, hi_open=True)
+    if target_measure not in POROSITY_MEASURES:
+        raise ValueError(f"porosity_measure = {target_measure!r}: must be one of {', '.join(POROSITY_MEASURES)}")
+    porosity_of = POROSITY_MEASURES[target_measure]
+    p0 = check_number("p0", p0, 0.0, None, lo_open=True)
+    tol = check_number("tol", tol, 0.0, None, lo_open=True)
+    prep = Preparation(porosity)
+    known = {}
+
+    top = 2.0 if mu_r_max > 0.0 else 1.0
+
+    def n_at(t):
+        if t not in known:
+            mu, mu_r = _frictions(t, mu_max, mu_r_max)
+            done = store.get(t) if store is not None else None
+            if done is not None:
+                sim, n, steps = done
+            else:
+                sim = make(mu, mu_r)
+                n, steps = porosity_of(sim), sim.step_count
+            prep.tries.append((mu, mu_r, n, steps))
+            prep.steps += steps
+            known[t] = (sim, n)
+            if store is not None and done is None:
+                store.put(t, sim, n, steps, best=min(known, key=lambda k: abs(known[k][1] - porosity)))
+        return known[t][1]
+
+    def done():
+        return min(abs(v[1] - porosity) for v in known.values()) <= tol
+
+    # bracket the target, starting from a typical friction; μ = 0 and μ = mu_max are only tried when
+    # needed (the frictionless packing is the slowest to settle)
+    start = 0.1 / mu_max if mu_max > 0.1 else 1.0
+    if n_at(start) > porosity:
+        lo_mu, hi_mu = 0.0, start
+        if n_at(0.0) > porosity + tol:
+            raise ValueError(f"porosity = {porosity:g}: too dense for these spheres at p0 = {p0:g} Pa; frictionless "
+                             f"{what} gives {known[0.0][1]:.4f}, allowed range [{known[0.0][1] - tol:.4f}, ...]")
+    else:
+        lo_mu, hi_mu = start, top
+        if not done() and n_at(top) < porosity - tol:
+            raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; {what} "
+                             f"with friction {mu_max:g} and rolling friction {mu_r_max:g} gives "
+                             f"{known[top][1]:.4f}, allowed range [..., {known[top][1] + tol:.4f}]")
+    while not done() and len(prep.tries) < max_tries:
+        n_lo, n_hi = n_at(lo_mu), n_at(hi_mu)
+        # regula falsi, pulled halfway to the midpoint so that noise in n(μ) cannot stall it
+        frac = (porosity - n_lo) / (n_hi - n_lo) if n_hi != n_lo else 0.5
+        mid = lo_mu + (hi_mu - lo_mu) * 0.5 * (min(max(frac, 0.0), 1.0) + 0.5)
+        if n_at(mid) < porosity:
+            lo_mu = mid
+        else:
+            hi_mu = mid
+    if not done():
+        raise RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} tries: "
+                           f"(μ, μr, n) = {[(round(a, 4), round(b, 4), round(c, 4)) for a, b, c, _ in prep.tries]}")
+    best = min(known, key=lambda t: abs(known[t][1] - porosity))
+    prep.mu_compaction, prep.mu_r_compaction = _frictions(best, mu_max, mu_r_max)
+    sim = known[best][0]
+    sim.law = law
+    prep.steps += packing.equilibrate(sim, p0, stress_tol, unbalanced_tol)
+    return sim, prep
+
+
+def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
+                      tol: float = 0.002, mu_max: float = 1.0, mu_r_max: float = 0.5, max_tries: int = 12,
+                      stress_tol: float = 0.01, unbalanced_tol: float = 0.01,
+                      store=None, target_measure: str = "global",
+                      compaction: str = "growth") -> tuple[Simulation, Preparation]:
+    """Method 1: isotropic compaction of a cloud to ``p0`` (Pa) (``compaction``: radius growth or walls
+    moving in, :func:`grainlab.lab.packing.compact`) with the compaction friction tuned so that the porosity
+    (``target_measure``: global n_b or local n_c) is ``porosity`` ± ``tol``; the sample returned has
+    ``law`` restored, in equilibrium at p0.
+    ``store``: see :func:`_tune`."""
+    def make(mu, mu_r):
+        return _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, compaction)
+
+    return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
+                 "compaction", store, target_measure)
+
+
+def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio=0.1, max_steps=500_000):
+    """Method 2 for one pair of frictions: settle a random cloud under enhanced gravity, bring the top wall down
+    onto it, switch gravity off and compress isotropically to p0 with the six walls."""
+    parts, lo, hi = packing.random_cloud(radius, aspect=(2.0, 2.0, 6.0), seed=seed)
+    walls = box(lo, hi, mu=0.0, mu_r=0.0)
+    density = float(parts.mass[0] / parts.volume()[0])
+    height = 0.3 * (hi[2] - lo[2])  # about the settled column
+    g = weight_ratio * p0 / (density * height)  # enhanced gravity: the column weighs `weight_ratio` × p0
+    sim = Simulation(parts, walls, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r),
+                     gravity=(0.0, 0.0, -g), shapes=packing.table_of(radius))
+    settle_speed = 1e-2 * np.sqrt(g * 2.0 * float(parts.size.mean()))
+    while sim.step_count < max_steps:
+        sim.run(500)
+        if np.sqrt((parts.vel**2).sum(axis=1)).mean() < settle_speed:
+            break
+    else:
+        raise RuntimeError(f"deposition did not settle in {max_steps} steps")
+    top = walls.index("z+")
+    walls.point[top, 2] = float((parts.pos[:, 2] + parts.radius).max())  # top wall onto the grains
+    sim.gravity = np.zeros(3)
+    sim.rebuild()
+    packing.equilibrate(sim, p0, stress_tol, unbalanced_tol)
+    return sim
+
+
+def prepare_deposition(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
+                       tol: float = 0.002, mu_max: float = 1.0, mu_r_max: float = 0.5, max_tries: int = 12,
+                       stress_tol: float = 0.01, unbalanced_tol: float = 0.01,
+                       store=None, target_measure: str = "global") -> tuple[Simulation, Preparation]:
+    """Method 2: deposition under enhanced gravity, top wall, isotropic compression to p0, with the
+    deposition friction tuned to the target porosity; ``law`` restored, in equilibrium at p0.
+    ``store``: see :func:`_tune`."""
+    def make(mu, mu_r):
+        return _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol)
+
+    return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
+                 "deposition", store, target_measure)
+
+
+def sample_arrays(sim: Simulation) -> dict:
+    """The arrays a sample file stores (:data:`grainlab.io.results.SAMPLE_ARRAYS`)."""
+    p, w = sim.particles, sim.walls
+    density = p.mass / p.volume()
+    arrays = dict(zip(SAMPLE_ARRAYS, (p.pos, p.radius, density, w.point, w.normal)))
+    if sim.rigid:
+        s = sim.shapes
+        density = p.mass / (p.size**3 * s.volume[p.shape])
+        arrays.update(density=density, quat=p.quat, size=p.size, shape=p.shape, shape_verts=s.verts,
+                      shape_vstart=s.vstart, shape_tris=s.tris, shape_tstart=s.tstart, shape_rounding=s.rounding,
+                      shape_names=np.array(s.names or [f"shape-{k}" for k in range(s.n)]))
+    return arrays
+
+
+def sample_shapes(arrays: dict):
+    """The shape table of a stored polyhedral sample, or None. The stored templates are used as they are
+    (vertices to the bit); their mass properties are recomputed from them (grainlab.shapes.polyhedron)."""
+    if "shape_verts" not in arrays:
+        return None
+    from grainlab.shapes.polyhedron import mass_properties
+    from grainlab.shapes.table import ShapeTable, Template
+
+    vs, ts, rr = arrays["shape_vstart"], arrays["shape_tstart"], arrays["shape_rounding"]
+    names = [str(s) for s in arrays["shape_names"]] if "shape_names" in arrays else \
+        [f"shape-{k}" for k in range(rr.shape[0])]
+    templates = []
+    for k in range(rr.shape[0]):
+        v = arrays["shape_verts"][vs[k]:vs[k + 1]]
+        t = arrays["shape_tris"][ts[k]:ts[k + 1]] - vs[k]
+        mp = mass_properties(v, t, float(rr[k]))
+        templates.append(Template(names[k], v, t, float(rr[k]), mp["volume"], np.diag(mp["inertia"]).copy()))
+    return ShapeTable.of(templates)
+
+
+def sample_box(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (lo, hi) of the box of a stored sample, whose walls are x-, x+, y-, y+, z-, z+."""
+    point, normal = arrays["wall_point"], arrays["wall_normal"]
+    if point.shape != (6, 3):
+        raise ValueError("sample: the walls are not the six axis-aligned box walls grainlab writes")
+    lo, hi = point[[0, 2, 4], [0, 1, 2]], point[[1, 3, 5], [0, 1, 2]]
+    if not np.allclose(normal, box(lo, hi).normal):
+        raise ValueError("sample: the walls are not the six axis-aligned box walls grainlab writes")
+    return lo, hi
+
+
+def sample_simulation(arrays: dict, law: ContactLaw, wall_mu: float = 0.0, **options) -> Simulation:
+    """A simulation of a stored sample between its six box walls (x-, x+, y-, y+, z-, z+)."""
+    lo, hi = sample_box(arrays)
+    table = sample_shapes(arrays)
+    if table is None:
+        parts = spheres(arrays["pos"], arrays["radius"], density=arrays["density"])
+    else:
+        parts = polyhedra(arrays["pos"], arrays["size"], arrays["shape"], table, density=arrays["density"],
+                          quat=arrays["quat"])
+    return Simulation(parts, box(lo, hi, mu=wall_mu, mu_r=0.0), law, shapes=table, **options)
+
+
+def scale_to_box(sim: Simulation, target=PAPER_BOX) -> float:
+    """Scale the whole sample (positions, radii, walls) so that its box volume equals that of ``target``.
+
+    With Eq. 3 (Kn ∝ Emod·r) a uniform scaling leaves stresses and strains unchanged, which is why
+    the paper calls the size scaling mechanically transparent: masses scale as s³ and stiffnesses as s,
+    so times (sqrt(m/k), the time step) scale as s, velocities are unchanged and angular velocities
+    scale as 1/s. The scaled sample then follows the same motion in scaled lengths and times. Returns
+    the factor."""
+    p, w, c = sim.particles, sim.walls, sim.contacts
+    s = float((np.prod(target) / measure.box_volume(w)) ** (1.0 / 3.0))
+    for lengths in (p.pos, p.radius, p.size, c.c, c.wc, w.point, sim._ref_pos, c.gap, c.ov, c.wov):
+        lengths *= s
+    p.omega /= s  # lengths × s over times × s: velocities keep their values
+    p.angmom *= s**4  # I ω: s⁵ / s
+    p.mass *= s**3
+    p.inertia *= s**5
+    for forces in (c.fs, c.wfs, c.f, c.wf, p.force, w.force):  # Kn ∝ r and δ ∝ r: forces ∝ s²
+        forces *= s**2
+    for moments in (c.mom, c.wmom, c.tj, p.torque):
+        moments *= s**3
+    w.stiffness *= s
+    c.wkn *= s
+    sim.skin *= s
+    sim._update_timestep()  # the neighbour lists stay exact: every length, the skin included, scaled by s
+    return s
