@@ -12,7 +12,8 @@ from grainlab.lab import preparation
 from grainlab.shapes import shapefile, toyoura
 from grainlab.shapes.table import ShapeTable
 from grainlab.engine.simulation import Simulation
-from grainlab.engine.state import polyhedra, rotation_matrices
+from grainlab.engine.quaternion import rotation_matrices
+from grainlab.engine.state import polyhedra
 from grainlab.engine.walls import box
 
 N = 20

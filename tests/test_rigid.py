@@ -10,7 +10,8 @@ from grainlab.engine import measure
 from grainlab.engine.law import wall_stiffness
 from grainlab.shapes.polyhedron import polyhedron
 from grainlab.shapes.table import ShapeTable
-from grainlab.engine.state import polyhedra, rotation_matrices
+from grainlab.engine.quaternion import rotation_matrices
+from grainlab.engine.state import polyhedra
 
 G = 9.81
 RHO = 2650.0

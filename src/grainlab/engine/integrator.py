@@ -22,6 +22,7 @@ from numba import njit, prange
 
 from grainlab.engine.law import pair_stiffness, wall_stiffness
 from grainlab.engine.state import SPHERE
+from grainlab.engine import quaternion
 
 
 @njit(cache=True, inline="always")
@@ -101,34 +102,8 @@ def advance(pos, vel, omega, force, torque, mass, inertia, mass_scale, back_star
     return n_moved, n_nonfinite
 
 
-@njit(cache=True, inline="always")
-def _spin(q0, q1, q2, q3, l0, l1, l2, axis, angle):
-    """Free rotation about body axis ``axis`` by ``angle``: q ← q ⊗ (cos ½θ, sin ½θ e_axis), and the
-    body-frame angular momentum turns the other way, L_b ← R_axis(−θ) L_b."""
-    ch = math.cos(0.5 * angle)
-    sh = math.sin(0.5 * angle)
-    co = math.cos(angle)
-    si = math.sin(angle)
-    if axis == 0:
-        q0, q1, q2, q3 = ch * q0 - sh * q1, ch * q1 + sh * q0, ch * q2 + sh * q3, ch * q3 - sh * q2
-        l1, l2 = co * l1 + si * l2, co * l2 - si * l1
-    elif axis == 1:
-        q0, q1, q2, q3 = ch * q0 - sh * q2, ch * q1 - sh * q3, ch * q2 + sh * q0, ch * q3 + sh * q1
-        l0, l2 = co * l0 - si * l2, co * l2 + si * l0
-    else:
-        q0, q1, q2, q3 = ch * q0 - sh * q3, ch * q1 + sh * q2, ch * q2 - sh * q1, ch * q3 + sh * q0
-        l0, l1 = co * l0 + si * l1, co * l1 - si * l0
-    return q0, q1, q2, q3, l0, l1, l2
 
 
-@njit(cache=True, inline="always")
-def rotate(q0, q1, q2, q3, x, y, z, sign):
-    """Rotate (x, y, z) by q (sign = 1: body → world) or by its conjugate (sign = −1: world → body)."""
-    a, b, c = sign * q1, sign * q2, sign * q3
-    tx = 2.0 * (b * z - c * y)
-    ty = 2.0 * (c * x - a * z)
-    tz = 2.0 * (a * y - b * x)
-    return x + q0 * tx + b * tz - c * ty, y + q0 * ty + c * tx - a * tz, z + q0 * tz + a * ty - b * tx
 
 
 @njit(cache=True, parallel=True)
@@ -151,19 +126,19 @@ def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, m
         lz = angmom[p, 2] + _damped(tz, omega[p, 2], alpha) * dt
         angmom[p, 0], angmom[p, 1], angmom[p, 2] = lx, ly, lz
         q0, q1, q2, q3 = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
-        l0, l1, l2 = rotate(q0, q1, q2, q3, lx, ly, lz, -1.0)
+        l0, l1, l2 = quaternion.rotate(q0, q1, q2, q3, lx, ly, lz, -1.0)
         s = mass_scale[p]
         i0, i1, i2 = s * inertia[p, 0], s * inertia[p, 1], s * inertia[p, 2]
         h = 0.5 * dt
-        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 0, h * l0 / i0)
-        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 1, h * l1 / i1)
-        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 2, dt * l2 / i2)
-        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 1, h * l1 / i1)
-        q0, q1, q2, q3, l0, l1, l2 = _spin(q0, q1, q2, q3, l0, l1, l2, 0, h * l0 / i0)
+        q0, q1, q2, q3, l0, l1, l2 = quaternion.spin(q0, q1, q2, q3, l0, l1, l2, 0, h * l0 / i0)
+        q0, q1, q2, q3, l0, l1, l2 = quaternion.spin(q0, q1, q2, q3, l0, l1, l2, 1, h * l1 / i1)
+        q0, q1, q2, q3, l0, l1, l2 = quaternion.spin(q0, q1, q2, q3, l0, l1, l2, 2, dt * l2 / i2)
+        q0, q1, q2, q3, l0, l1, l2 = quaternion.spin(q0, q1, q2, q3, l0, l1, l2, 1, h * l1 / i1)
+        q0, q1, q2, q3, l0, l1, l2 = quaternion.spin(q0, q1, q2, q3, l0, l1, l2, 0, h * l0 / i0)
         qn = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
         q0, q1, q2, q3 = q0 / qn, q1 / qn, q2 / qn, q3 / qn
         quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3] = q0, q1, q2, q3
-        wx, wy, wz = rotate(q0, q1, q2, q3, l0 / i0, l1 / i1, l2 / i2, 1.0)
+        wx, wy, wz = quaternion.rotate(q0, q1, q2, q3, l0 / i0, l1 / i1, l2 / i2, 1.0)
         omega[p, 0], omega[p, 1], omega[p, 2] = wx, wy, wz
         moved, bad = _translate(p, pos, vel, force, mass, mass_scale, fx, fy, fz, alpha, dt, ref_pos, move_limit2)
         if moved:

@@ -15,7 +15,7 @@ import math
 
 from numba import njit, prange
 
-from grainlab.engine.integrator import rotate
+from grainlab.engine import quaternion
 from grainlab.engine.law import linear_rolling, pair_stiffness, wall_stiffness
 from grainlab.engine.narrowphase import core_query, support
 
@@ -369,13 +369,13 @@ def _polyhedron_wall(k, p, pos, vel, omega, quat, size, shape, verts, vstart, ns
     wnx, wny, wnz = wall_normal[w, 0], wall_normal[w, 1], wall_normal[w, 2]
     # deepest core vertex: support of the body along −n_w (body frame: Qᵀ(−n_w))
     qw, qx, qy, qz = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
-    bx, by, bz = rotate(qw, qx, qy, qz, -wnx, -wny, -wnz, -1.0)
+    bx, by, bz = quaternion.rotate(qw, qx, qy, qz, -wnx, -wny, -wnz, -1.0)
     v = support(verts, nstart, nbr, vstart[sh], vstart[sh + 1], bx, by, bz, whint[k])
     whint[k] = v
     ox = pos[p, 0] - wall_point[w, 0]
     oy = pos[p, 1] - wall_point[w, 1]
     oz = pos[p, 2] - wall_point[w, 2]
-    vx, vy, vz = rotate(qw, qx, qy, qz, verts[v, 0], verts[v, 1], verts[v, 2], 1.0)
+    vx, vy, vz = quaternion.rotate(qw, qx, qy, qz, verts[v, 0], verts[v, 1], verts[v, 2], 1.0)
     overlap = r - (ox * wnx + oy * wny + oz * wnz + s * (vx * wnx + vy * wny + vz * wnz))
     wov[k] = overlap
     if overlap <= 0.0:
@@ -384,7 +384,7 @@ def _polyhedron_wall(k, p, pos, vel, omega, quat, size, shape, verts, vstart, ns
         return False, 0.0, zero, zero
     sx = sy = sz = sw = 0.0
     for u in range(vstart[sh], vstart[sh + 1]):
-        ux, uy, uz = rotate(qw, qx, qy, qz, verts[u, 0], verts[u, 1], verts[u, 2], 1.0)
+        ux, uy, uz = quaternion.rotate(qw, qx, qy, qz, verts[u, 0], verts[u, 1], verts[u, 2], 1.0)
         depth = r - (ox * wnx + oy * wny + oz * wnz + s * (ux * wnx + uy * wny + uz * wnz))
         if depth > 0.0:
             sx += depth * ux

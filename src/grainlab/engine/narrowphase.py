@@ -103,6 +103,7 @@ import numpy as np
 from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic, overload
+from grainlab.engine import quaternion
 
 GJK_MAX_ITER = 128
 EPA_MAX_ITER = 128
@@ -162,15 +163,6 @@ def support(verts, nstart, nbr, v0, v1, dx, dy, dz, hint):
         v = nxt
 
 
-@njit(cache=True)
-def _rotation(quat, i):
-    """Row-major rotation matrix of the (normalised) quaternion quat[i] = (w, x, y, z), body → world."""
-    w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-    nn = w * w + x * x + y * y + z * z
-    s = 2.0 / nn if nn > 0.0 else 0.0
-    return (1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y),
-            s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x),
-            s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y))
 
 
 @njit(cache=True)
@@ -717,8 +709,8 @@ def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, k
                                              _borrowed(pos), _borrowed(quat))
     a0, a1 = vstart[ki], vstart[ki + 1]
     b0, b1 = vstart[kj], vstart[kj + 1]
-    RA = _rotation(quat, i)
-    RB = _rotation(quat, j)
+    RA = quaternion.matrix(quat, i)
+    RB = quaternion.matrix(quat, j)
     cx, cy, cz = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
     scale = si + sj + max(abs(cx), abs(cy), abs(cz))
     floor = FP_FLOOR * scale

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grainlab.validate import check_array_finite, check_positive_array
+from grainlab.engine import quaternion
 
 SPHERE = np.int8(0)
 POLYHEDRON = np.int8(1)
@@ -173,18 +174,11 @@ def polyhedra(pos, size, shape, table, density: float = 2650.0, quat=None, vel=N
     return p
 
 
-def rotation_matrices(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrices [n, 3, 3] (body → world) of unit quaternions [n, 4] (w, x, y, z)."""
-    w, x, y, z = quat.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
 
 
 def world_angmom(quat, inertia, omega) -> np.ndarray:
     """L = Q diag(I) Qᵀ ω per body [n, 3] (world frame)."""
-    q = rotation_matrices(quat)
+    q = quaternion.rotation_matrices(quat)
     body = np.einsum("nji,nj->ni", q, omega) * inertia
     return np.einsum("nij,nj->ni", q, body)
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
 import json
 import math
 import os
@@ -29,13 +28,12 @@ from tqdm import tqdm
 
 from grainlab import __version__
 from grainlab.experiments import checkpoint, config, report
-from grainlab.io import formats, results
+from grainlab.io import results
 from grainlab.engine import measure
 from grainlab.lab import packing, preparation, grading as psd
 from grainlab.engine.law import ContactLaw
 from grainlab.engine.simulation import SimulationError
 from grainlab.lab.triaxial import COLUMNS, Triaxial
-from grainlab.engine.walls import box as box_walls
 
 
 def law_of(cfg: dict) -> ContactLaw:
@@ -165,7 +163,7 @@ def _sample_key(cfg: dict) -> dict:
     key = {k: v for k, v in cfg.items() if k != "checkpoint_every"}
     key["grainlab"] = __version__
     if grading_file(cfg):
-        key["psd_sha256"] = _sha256(cfg["psd"])
+        key["psd_sha256"] = results.file_sha256(cfg["psd"])
     return key
 
 
@@ -222,16 +220,8 @@ def environment() -> dict:
             "machine": platform.machine()}
 
 
-def _sha256(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _pinned(path) -> dict:
-    return {"file": str(Path(path).resolve()), "sha256": _sha256(path)}
+    return {"file": str(Path(path).resolve()), "sha256": results.file_sha256(path)}
 
 
 def run_triaxial(cfg: dict, out, sample=None, overwrite: bool = False, progress: bool | None = None,
@@ -285,7 +275,7 @@ def resume(out, progress: bool | None = None, checkpoint_every: float | None = N
         if latest is None:  # stopped before the loading: start again with the same inputs, replaying the
             for what in ("sample", "psd"):  # compactions the preparation had finished
                 pin = run[what]
-                if pin is not None and (not Path(pin["file"]).is_file() or _sha256(pin["file"]) != pin["sha256"]):
+                if pin is not None and (not Path(pin["file"]).is_file() or results.file_sha256(pin["file"]) != pin["sha256"]):
                     raise ValueError(f"run {str(out)!r}: has no checkpoint, and its {what} file {pin['file']!r} is "
                                      "missing or has changed since the run started; start a new run")
             if run["sample"] is not None:
@@ -541,141 +531,3 @@ def _outcome(tx, sim, steps0, seconds) -> dict:
     return {**extra, "peak": peak, "final": dict(zip(COLUMNS, h.rows[-1])) if len(h) else {},
             "max_dilatancy": peak.pop("max_dilatancy"),
             "steps": sim.step_count - steps0, "wall_clock_s": seconds, "rows": len(h)}
-
-
-def _check_exchange(fmt: str, units: str, axis: str, out: Path) -> None:
-    if fmt not in formats.FORMATS:
-        raise ValueError(f"--format = {fmt!r}: must be one of {', '.join(formats.FORMATS)}")
-    if units not in formats.UNITS:
-        raise ValueError(f"--units = {units!r}: must be one of {', '.join(formats.UNITS)}")
-    if axis not in ("x", "y", "z"):
-        raise ValueError(f"--axis = {axis!r}: must be x, y or z")
-    if not out.parent.is_dir():
-        raise ValueError(f"--out {str(out)!r}: folder {str(out.parent)!r} does not exist")
-
-
-def import_packing(file, fmt: str, out, units: str = "m", axis: str = "z", box=None, density: float = 2650.0,
-                   overlap_tol: float = 0.05) -> dict:
-    """A grainlab sample (``out``, the file ``grainlab triaxial --sample`` takes) from a packing written by
-    another code (:mod:`grainlab.io.formats`). ``units``: the file's length unit; ``axis``: its axial direction
-    (made z); ``box``: (lo, hi) in the file's units and axes, or None for the file's box if it has one, else
-    the spheres' bounding box. Returns the sample's metadata."""
-    _check_exchange(fmt, units, axis, Path(out))
-    from grainlab.validate import check_number
-
-    density = check_number("--density", density, 0.0, None, lo_open=True)
-    overlap_tol = check_number("--overlap-tol", overlap_tol, 0.0, 1.0)
-    out = Path(out)
-    if fmt == "polyhedra":
-        return _import_polyhedra(file, out, units, axis, box, overlap_tol)
-    scale = formats.UNITS[units]
-    try:
-        raw = formats.READERS[fmt](file, scale)
-    except formats.FormatError:
-        raise
-    except (ValueError, IndexError, TypeError, AttributeError, KeyError, OSError) as e:  # a damaged file
-        raise formats.FormatError(f"{str(file)!r}: not a readable {fmt} file ({type(e).__name__}: {e})") from None
-    if box is not None:
-        raw.box = tuple(np.array([formats.to_metres(repr(float(v)), scale) for v in b]) for b in box)
-        where = "given"
-    elif raw.box is not None:
-        where = "file"
-    else:
-        raw.box = (np.min(raw.pos - raw.radius[:, None], axis=0), np.max(raw.pos + raw.radius[:, None], axis=0))
-        where = "bounding box of the spheres"
-    p = formats.to_grainlab(raw, axis)
-    formats.check(file, p, p.box, overlap_tol)
-    rho = p.density if p.density is not None else np.full(p.n, density)
-    if np.any(~(rho > 0)):
-        b = int(np.argmax(~(rho > 0)))
-        raise formats.FormatError(f"{str(file)!r}: row {int(p.rows[b])}: density {float(rho[b])!r}: must be > 0")
-    walls = box_walls(*p.box)
-    arrays = dict(zip(results.SAMPLE_ARRAYS, (p.pos, p.radius, rho, walls.point, walls.normal)))
-    meta = {"grainlab": __version__, "imported": {"file": str(Path(file).resolve()), "sha256": _sha256(file),
-                                                  "format": fmt, "units": units, "axis": axis, "box": where,
-                                                  "overlap_tol": overlap_tol}, "n": p.n}
-    results.save_sample(out, arrays, meta)
-    return meta
-
-
-def export_packing(source, fmt: str, out, units: str = "m", axis: str = "z") -> dict:
-    """Write a sample file or the last state of a run folder (its checkpoint) in format ``fmt``."""
-    _check_exchange(fmt, units, axis, Path(out))
-    source, out = Path(source), Path(out)
-    if source.is_dir():
-        latest = checkpoint.read_latest(source)
-        if latest is None:
-            raise ValueError(f"run {str(source)!r}: has no checkpoint to export")
-        sim = latest[0].sim
-        arrays = preparation.sample_arrays(sim)
-        names = sim.shapes.names if sim.rigid else None
-    else:
-        arrays, _ = results.load_sample(source)
-        names = [str(s) for s in arrays["shape_names"]] if "shape_names" in arrays else None
-    polyhedral = "quat" in arrays
-    if polyhedral and fmt != "polyhedra":
-        raise ValueError(f"--format {fmt}: {str(source)!r} holds {arrays['size'].shape[0]} polyhedra, which a sphere "
-                         f"format cannot carry (only their bounding spheres would remain); use --format polyhedra")
-    if fmt == "polyhedra" and not polyhedral:
-        raise ValueError(f"--format polyhedra: {str(source)!r} holds spheres, not polyhedra; use a sphere format "
-                         f"({', '.join(formats.SPHERE_FORMATS)})")
-    if polyhedral:
-        stored = formats.Polyhedra(arrays["pos"], arrays["size"], arrays["quat"], arrays["shape"], arrays["density"],
-                                   _templates(arrays, names), preparation.sample_box(arrays))
-        p = formats.from_grainlab(stored, axis)
-        formats.write_packing(out, fmt, p, formats.UNITS[units])
-        return {"out": str(out), "format": fmt, "n": p.n, "shapes": len(p.shapes), "units": units, "axis": axis}
-    stored = formats.Packing(arrays["pos"], arrays["radius"], arrays["density"], preparation.sample_box(arrays))
-    p = formats.from_grainlab(stored, axis)
-    formats.write_packing(out, fmt, p, formats.UNITS[units])
-    return {"out": str(out), "format": fmt, "n": p.n, "units": units, "axis": axis}
-
-
-def _templates(arrays: dict, names=None) -> list:
-    """The templates of a polyhedral sample as :class:`grainlab.shapes.polyhedron.Polyhedron` objects that
-    keep the stored vertices and triangles bit for bit (descriptors and mass properties re-derived)."""
-    import dataclasses
-
-    from grainlab.shapes.polyhedron import polyhedron
-
-    vs, ts, rr = arrays["shape_vstart"], arrays["shape_tstart"], arrays["shape_rounding"]
-    out = []
-    for k in range(rr.shape[0]):
-        name = names[k] if names is not None and len(names) == rr.shape[0] and names[k] else f"shape-{k}"
-        verts = np.array(arrays["shape_verts"][vs[k]:vs[k + 1]], dtype=np.float64)
-        tris = np.array(arrays["shape_tris"][ts[k]:ts[k + 1]], dtype=np.int32) - np.int32(vs[k])
-        fresh = polyhedron(verts, float(rr[k]), name=name, convex_hull=False)
-        out.append(dataclasses.replace(fresh, verts=verts, tris=tris))
-    return out
-
-
-def _import_polyhedra(file, out: Path, units: str, axis: str, box, overlap_tol: float) -> dict:
-    """import_packing for format ``polyhedra``: a polyhedral sample file (results.POLYHEDRON_ARRAYS)."""
-    from grainlab.shapes.table import ShapeTable
-
-    try:
-        raw = formats.read_polyhedra(file, units)
-    except formats.FormatError:
-        raise
-    except (ValueError, IndexError, TypeError, AttributeError, KeyError, OSError) as e:  # a damaged file
-        raise formats.FormatError(f"{str(file)!r}: not a readable polyhedra file ({type(e).__name__}: {e})") from None
-    where = "file"
-    if box is not None:
-        scale = formats.UNITS[units]
-        raw.box = tuple(np.array([formats.to_metres(repr(float(v)), scale) for v in b]) for b in box)
-        where = "given"
-    p = formats.to_grainlab(raw, axis)
-    formats.check_polyhedra(file, p, p.box, overlap_tol)
-    table = ShapeTable.of(p.shapes)
-    walls = box_walls(*p.box)
-    arrays = dict(zip(results.SAMPLE_ARRAYS, (p.pos, p.size * table.bound[p.shape], p.density, walls.point,
-                                              walls.normal)))
-    arrays.update(quat=p.quat, size=p.size, shape=np.asarray(p.shape, dtype=np.int32), shape_verts=table.verts,
-                  shape_vstart=table.vstart, shape_tris=table.tris, shape_tstart=table.tstart,
-                  shape_rounding=table.rounding,
-                  shape_names=np.array(table.names or [f"shape-{k}" for k in range(table.n)]))
-    meta = {"grainlab": __version__, "imported": {"file": str(Path(file).resolve()), "sha256": _sha256(file),
-                                                  "format": "polyhedra", "units": units, "axis": axis, "box": where,
-                                                  "overlap_tol": overlap_tol, "shapes": table.names}, "n": p.n}
-    results.save_sample(out, arrays, meta)
-    return meta

@@ -33,7 +33,7 @@ def write_vtk(path, sim) -> None:
 def world_hulls(sim):
     """Core hulls of every polyhedron in the world frame: points [V, 3], their body [V], triangles [T, 3]
     (global point ids) and their body [T]."""
-    from grainlab.engine.state import rotation_matrices
+    from grainlab.engine.quaternion import rotation_matrices
 
     p, s = sim.particles, sim.shapes
     nv = np.diff(s.vstart)[p.shape]

@@ -61,6 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from grainlab.io.results import write_atomic
+from grainlab.engine import quaternion
 
 SPHERE_FORMATS = ("table", "yade", "liggghts-data", "liggghts-dump", "vtk")
 FORMATS = SPHERE_FORMATS + ("polyhedra",)  # polyhedra: rounded convex polyhedra, shapes included
@@ -726,17 +727,11 @@ class Polyhedra:
 _AXIS_QUAT = {"x": np.array([0.5, -0.5, -0.5, -0.5]), "y": np.array([0.5, 0.5, 0.5, 0.5]), "z": None}
 
 
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton products a ⊗ b of quaternions (w, x, y, z), broadcast over leading axes."""
-    a0, a1, a2, a3 = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
-    b0, b1, b2, b3 = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
-    return np.stack([a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-                     a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0], axis=-1)
 
 
 def _permuted(p: Polyhedra, perm, q) -> Polyhedra:
     """``p`` with its axes permuted by ``perm`` (a rotation whose quaternion is ``q``)."""
-    quat = p.quat if q is None else quat_multiply(q, p.quat)
+    quat = p.quat if q is None else quaternion.multiply(q, p.quat)
     return dataclasses.replace(p, pos=p.pos[:, perm], quat=quat, box=(p.box[0][perm], p.box[1][perm]))
 
 
@@ -1025,7 +1020,7 @@ def write_polyhedra(path, p: Polyhedra, scale: Decimal = UNITS["m"]) -> None:
 def check_polyhedra(path, p: Polyhedra, box, overlap_tol: float) -> None:
     """Every centre inside ``box`` (lo, hi) and every body inside it but for at most ``overlap_tol`` of its
     size (its rounded core's extent along each axis, from its vertices). Body–body overlaps are not checked."""
-    from grainlab.engine.state import rotation_matrices
+    from grainlab.engine.quaternion import rotation_matrices
 
     lo, hi = box
     if np.any(~(lo < hi)):

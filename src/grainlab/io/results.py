@@ -171,3 +171,12 @@ def save_sample(path, arrays: dict, meta: dict) -> None:
 def load_sample(path) -> tuple[dict, dict]:
     """Read a sample written by :func:`save_sample`; ``ValueError`` naming the file on any problem."""
     return load_npz(path, SAMPLE_FORMAT, SAMPLE_VERSION, "sample", names=SAMPLE_ARRAYS)
+
+
+def file_sha256(path) -> str:
+    """SHA-256 of a file's bytes (hex), read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -26,7 +26,7 @@ import numpy as np
 
 from grainlab.io.results import read_csv_rows
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"  # grainlab/data
 BUILTIN = {"toyoura": DATA / "toyoura-grading.csv"}
 UNIFORM = "uniform-"
 UNIFORM_RANGE = (1.0, 10.0)  # allowed R of uniform-R
