@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-from grainlab.engine import interaction, measure, timeloop
+from grainlab.engine import interaction, measure, records, timeloop
 from grainlab.engine.broadphase import default_skin
 from grainlab.engine.contacts import ContactStore
 from grainlab.engine.integrator import body_timesteps, critical_timestep, gather
@@ -222,7 +222,7 @@ class Simulation:
         ``strain_stop``. Returns the steps done; raises :class:`SimulationError` on a blow-up."""
         steps = int(check_number("steps", steps, 0, None))
         drive = timeloop.drive() if drive is None else drive
-        if strain_stop < math.inf and drive[0] == timeloop.FREE:
+        if strain_stop < math.inf and drive.mode == timeloop.FREE:
             raise ValueError(f"strain_stop = {strain_stop!r}: a run can stop on a strain only with a drive of the box "
                              "walls (grainlab.engine.timeloop.drive with a mode other than FREE)")
         done = 0
@@ -233,9 +233,9 @@ class Simulation:
                 self._rebuild_walls()
             c = self.contacts
             k, event, self.time, fails, strained = timeloop.run_steps(
-                steps - done, strain_stop, self.rigid, *self._tuples(c.fs, c.mom, c.wfs, c.wmom), self.dt,
-                self.damping, self.max_overlap, NARROW_TOL, self.skin, self.time, self._ref_pos, self._ref_wall,
-                self._scratch, drive)
+                steps - done, strain_stop, *self.records(c.fs, c.mom, c.wfs, c.wmom), self.dt, self.damping,
+                self.max_overlap, NARROW_TOL, self.skin, self.time, self._ref_pos, self._ref_wall, self._scratch,
+                drive)
             self.step_count += k
             self.narrow_failures += fails
             done += k
@@ -251,20 +251,21 @@ class Simulation:
                 break
         return done
 
-    def _tuples(self, fs, mom, wfs, wmom, cache=None) -> tuple:
-        """Bodies, shapes, contact store (with the history arrays given and the polyhedra's warm-start
-        arrays ``cache`` = (nrm, hint, gap, whint), the store's if None), walls and law, as the compiled
-        loop takes them."""
+    def records(self, fs, mom, wfs, wmom, cache=None) -> tuple:
+        """Bodies, shapes (None for spheres), contacts (with the history arrays given and the polyhedra's
+        warm-start arrays ``cache`` = (nrm, hint, gap, whint), the store's if None), walls and law, as the
+        compiled loop takes them (:mod:`grainlab.engine.records`)."""
         p, w, c, law, sh = self.particles, self.walls, self.contacts, self.law, self.shapes
         nrm, hint, gap, whint = cache or (c.nrm, c.hint, c.gap, c.whint)
         return (
-            (p.pos, p.vel, p.omega, p.angmom, p.quat, p.force, p.torque, p.mass, p.inertia, p.mass_scale, p.radius,
-             p.size, p.shape, self.gravity),
-            (sh.verts, sh.vstart, sh.nstart, sh.nbr, sh.rounding),
-            (c.pi, c.pj, c.row_start, fs, mom, c.f, c.tj, c.c, nrm, hint, gap, c.ov, c.cn, c.back_start, c.back,
-             c.wall_start, c.wp, c.ww, wfs, wmom, c.wf, c.wc, c.wkn, whint, c.wov),
-            (w.point, w.normal, w.vel, w.mu, w.mu_r, w.force, w.stiffness),
-            (law.emod, law.kn_ks, law.mu, law.mu_r))
+            records.Bodies(p.pos, p.vel, p.omega, p.angmom, p.quat, p.force, p.torque, p.mass, p.inertia,
+                           p.mass_scale, p.radius, p.size, p.shape, self.gravity),
+            records.Shapes(sh.verts, sh.vstart, sh.nstart, sh.nbr, sh.rounding) if self.rigid else None,
+            records.Contacts(c.pi, c.pj, c.row_start, fs, mom, c.f, c.tj, c.c, nrm, hint, gap, c.ov, c.cn,
+                             c.back_start, c.back, c.wall_start, c.wp, c.ww, wfs, wmom, c.wf, c.wc, c.wkn, whint,
+                             c.wov),
+            records.WallArrays(w.point, w.normal, w.vel, w.mu, w.mu_r, w.force, w.stiffness),
+            records.Law(law.emod, law.kn_ks, law.mu, law.mu_r))
 
     def evaluate_forces(self) -> None:
         """Fill the force outputs (``contacts.f``, the wall rows, the wall totals, the bodies' resultant
@@ -272,10 +273,9 @@ class Simulation:
         as it is. For bodies at rest these are the forces the next step computes, so that a sample read
         from a file can be measured before it moves."""
         p, c = self.particles, self.contacts
-        b, s, cc, w, law = self._tuples(c.fs.copy(), c.mom.copy(), c.wfs.copy(), c.wmom.copy(),
+        b, s, cc, w, law = self.records(c.fs.copy(), c.mom.copy(), c.wfs.copy(), c.wmom.copy(),
                                         (c.nrm.copy(), c.hint.copy(), np.zeros_like(c.gap), c.whint.copy()))
-        timeloop.contact_forces(self.rigid, b, s, cc, w, law, self.dt, self.max_overlap, NARROW_TOL,
-                                self._scratch)
+        timeloop.contact_forces(b, s, cc, w, law, self.dt, self.max_overlap, NARROW_TOL, self._scratch)
         gather(p.force, p.torque, c.back_start, c.back, c.f, c.tj)
 
     def run(self, steps: int, callback=None, every: int = 1) -> None:

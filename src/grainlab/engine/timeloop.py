@@ -16,6 +16,10 @@ the end), with whichever event that step had besides (DONE or a rebuild).
 
 So Python runs once per event, not once per step: its per-step cost (dispatch of three kernels with
 37 arguments, the drive, the strain checks) was 60–80 µs of a 0.8 ms step in the triaxial loop.
+
+One loop serves both body kinds: spheres pass ``s=None``, and Numba prunes the ``s is None`` branches
+when it compiles each kind's specialisation, so a sphere run compiles no narrow phase (docs/performance.md,
+compile times).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from numba import njit
 
 from grainlab.engine.integrator import advance, advance_rigid
 from grainlab.engine.interaction import polyhedron_forces, sphere_forces, wall_totals
+from grainlab.engine.records import Drive
 from grainlab.engine.servo import servo_velocities
 from grainlab.engine.walls import constant_volume, move, set_axial, wall_shift
 
@@ -35,7 +40,7 @@ FREE, SERVO, DRAINED, UNDRAINED = range(4)  # drive modes
 
 
 def drive(mode: int = FREE, walls=None, servo=None, axial_v: float = 0.0, volume0: float = 0.0,
-          height0: float | None = None) -> tuple:
+          height0: float | None = None) -> Drive:
     """The drive of a run of steps, as :func:`run_steps` takes it. ``SERVO``: ``servo`` (a
     :class:`grainlab.engine.servo.StressServo`) holds its walls; ``DRAINED``: the z walls of the box close at
     ±``axial_v`` (m/s) and the servo holds the lateral ones; ``UNDRAINED``: the z walls at ±``axial_v``,
@@ -49,83 +54,81 @@ def drive(mode: int = FREE, walls=None, servo=None, axial_v: float = 0.0, volume
     else:
         index, target, gain, integral, vmax, v_i = (servo.index, servo.target, servo.gain, servo.integral,
                                                     servo.vmax, servo.v_i)
-    return (mode, float(axial_v), lo, hi, index, target, float(gain), float(integral), float(vmax), v_i,
-            float(volume0), float(height0))
+    return Drive(mode, float(axial_v), lo, hi, index, target, float(gain), float(integral), float(vmax), v_i,
+                 float(volume0), float(height0))
 
 
 @njit(cache=True)
-def contact_forces(rigid, b, s, c, w, law, dt, max_overlap, narrow_tol, scratch):
-    """The interaction kernel of the body kind and the wall totals; returns (rows beyond max_overlap,
-    failed narrow-phase queries). Tuples: ``b`` bodies, ``s`` shapes, ``c`` contact store, ``w`` walls,
-    ``law`` (Emod, Kn/Ks, μ, μr), laid out by :meth:`grainlab.engine.simulation.Simulation._tuples`."""
-    pos, vel, omega, quat, force, torque, mass, radius, size, shape, gravity = (b[0], b[1], b[2], b[4], b[5], b[6],
-                                                                                b[7], b[10], b[11], b[12], b[13])
-    (pi, pj, row_start, fs, mom, f, tj, cp, nrm, hint, gap, ov, cn, wall_start, wp, ww, wfs, wmom, wf, wc, wkn, whint,
-     wov) = (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[15], c[16], c[17],
-             c[18], c[19], c[20], c[21], c[22], c[23], c[24])
-    point, normal, wvel, wmu, wmur, wforce, wstiff = w
-    emod, kn_ks, mu, mu_r = law
+def contact_forces(b, s, c, w, law, dt, max_overlap, narrow_tol, scratch):
+    """The interaction kernel of the body kind (spheres: ``s`` is None; polyhedra: ``s`` the shapes) and the
+    wall totals; returns (rows beyond max_overlap, failed narrow-phase queries). Records of
+    :mod:`grainlab.engine.records`: ``b`` bodies, ``s`` shapes, ``c`` contacts, ``w`` walls, ``law``."""
     fail = 0
-    if rigid:
-        bad, fail = polyhedron_forces(pos, vel, omega, quat, radius, size, shape, mass, gravity, s[0], s[1], s[2],
-                                      s[3], s[4], pj, row_start, fs, mom, f, tj, cp, nrm, hint, gap, ov, cn,
-                                      wall_start, ww, wfs, wmom, wf, wc, wkn, whint, wov, point, normal, wvel, wmu,
-                                      emod, kn_ks, mu, dt, max_overlap, narrow_tol, force, torque)
+    if s is None:
+        bad = sphere_forces(b.pos, b.vel, b.omega, b.radius, b.mass, b.gravity, c.pi, c.pj, c.row_start, c.fs, c.mom,
+                            c.f, c.tj, c.wall_start, c.wp, c.ww, c.wfs, c.wmom, c.wf, c.wc, c.wkn, w.point, w.normal,
+                            w.vel, w.mu, w.mu_r, law.emod, law.kn_ks, law.mu, law.mu_r, dt, max_overlap, b.force,
+                            b.torque, scratch)
     else:
-        bad = sphere_forces(pos, vel, omega, radius, mass, gravity, pi, pj, row_start, fs, mom, f, tj, wall_start,
-                            wp, ww, wfs, wmom, wf, wc, wkn, point, normal, wvel, wmu, wmur, emod, kn_ks, mu, mu_r, dt,
-                            max_overlap, force, torque, scratch)
-    wall_totals(ww, wf, wkn, wforce, wstiff)
+        bad, fail = polyhedron_forces(b.pos, b.vel, b.omega, b.quat, b.radius, b.size, b.shape, b.mass, b.gravity,
+                                      s.verts, s.vstart, s.nstart, s.nbr, s.rounding, c.pj, c.row_start, c.fs, c.mom,
+                                      c.f, c.tj, c.c, c.nrm, c.hint, c.gap, c.ov, c.cn, c.wall_start, c.ww, c.wfs,
+                                      c.wmom, c.wf, c.wc, c.wkn, c.whint, c.wov, w.point, w.normal, w.vel, w.mu,
+                                      law.emod, law.kn_ks, law.mu, dt, max_overlap, narrow_tol, b.force, b.torque)
+    wall_totals(c.ww, c.wf, c.wkn, w.force, w.stiffness)
     return bad, fail
 
 
 @njit(cache=True)
-def run_steps(steps, strain_stop, rigid, b, s, c, w, law, dt, damping, max_overlap, narrow_tol, skin, time,
-              ref_pos, ref_wall, scratch, drv):
+def _drive_walls(d, w, dt):
+    """The walls' velocities of this step under drive ``d``."""
+    if d.mode == DRAINED:
+        set_axial(w.vel, d.lo, d.hi, d.axial_v)
+    if d.mode == SERVO or d.mode == DRAINED:
+        servo_velocities(w.force, w.normal, w.point, d.lo, d.hi, d.index, d.target, w.stiffness, d.gain, d.integral,
+                         d.vmax, d.v_i, w.vel, dt)
+    elif d.mode == UNDRAINED:
+        constant_volume(w.vel, w.point, d.lo, d.hi, d.axial_v, dt, d.volume0)
+
+
+@njit(cache=True)
+def run_steps(steps, strain_stop, b, s, c, w, law, dt, damping, max_overlap, narrow_tol, skin, time, ref_pos,
+              ref_wall, scratch, d):
     """Up to ``steps`` steps; returns (steps done, event, time, failed narrow-phase queries, whether the
-    last step reached ``strain_stop``). ``time`` is the
-    simulated time, advanced by dt per step; ``drv``: :func:`drive`; ``strain_stop``: |ε_a| at which
-    to stop (inf: never; finite only with a drive of a box)."""
-    mode, axial_v, lo, hi, index, target, gain, integral, vmax, v_i, volume0, height0 = drv
-    pos, vel, omega, angmom, quat, force, torque, mass, inertia, mass_scale = (b[0], b[1], b[2], b[3], b[4], b[5],
-                                                                               b[6], b[7], b[8], b[9])
-    f, tj, back_start, back = c[5], c[6], c[13], c[14]
-    point, normal, wvel, wforce, wstiff = w[0], w[1], w[2], w[5], w[6]
+    last step reached ``strain_stop``). ``b, s, c, w, law`` as :func:`contact_forces` takes them; ``time`` is
+    the simulated time, advanced by dt per step; ``d``: :func:`drive`; ``strain_stop``: |ε_a| at which to
+    stop (inf: never; finite only with a drive of a box)."""
+    point = w.point
     limit2 = 0.25 * skin * skin
     k = 0
     event = DONE
     fails = 0
     strained = False
     while k < steps:
-        if mode == DRAINED:
-            set_axial(wvel, lo, hi, axial_v)
-        if mode == SERVO or mode == DRAINED:
-            servo_velocities(wforce, normal, point, lo, hi, index, target, wstiff, gain, integral, vmax, v_i, wvel,
-                             dt)
-        elif mode == UNDRAINED:
-            constant_volume(wvel, point, lo, hi, axial_v, dt, volume0)
-        bad, fail = contact_forces(rigid, b, s, c, w, law, dt, max_overlap, narrow_tol, scratch)
+        _drive_walls(d, w, dt)
+        bad, fail = contact_forces(b, s, c, w, law, dt, max_overlap, narrow_tol, scratch)
         fails += fail
         if bad:
             event = OVERLAP
             break
-        if rigid:
-            moved, nonfinite = advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, mass_scale,
-                                             back_start, back, f, tj, damping, dt, ref_pos, limit2)
+        if s is None:
+            moved, nonfinite = advance(b.pos, b.vel, b.omega, b.force, b.torque, b.mass, b.inertia, b.mass_scale,
+                                       c.back_start, c.back, c.f, c.tj, damping, dt, ref_pos, limit2)
         else:
-            moved, nonfinite = advance(pos, vel, omega, force, torque, mass, inertia, mass_scale, back_start, back, f,
-                                       tj, damping, dt, ref_pos, limit2)
-        move(point, wvel, dt)
+            moved, nonfinite = advance_rigid(b.pos, b.vel, b.omega, b.angmom, b.quat, b.force, b.torque, b.mass,
+                                             b.inertia, b.mass_scale, c.back_start, c.back, c.f, c.tj, damping, dt,
+                                             ref_pos, limit2)
+        move(point, w.vel, dt)
         k += 1
         time += dt
         if nonfinite:
             event = NONFINITE
             break
         if strain_stop < math.inf:
-            strained = abs((height0 - (point[hi[2], 2] - point[lo[2], 2])) / height0) >= strain_stop
+            strained = abs((d.height0 - (point[d.hi[2], 2] - point[d.lo[2], 2])) / d.height0) >= strain_stop
         if moved:
             event = REBUILD
-        elif point.shape[0] and wall_shift(point, ref_wall, normal) > 0.5 * skin:
+        elif point.shape[0] and wall_shift(point, ref_wall, w.normal) > 0.5 * skin:
             event = WALL_REBUILD
         if event != DONE or strained:
             break
