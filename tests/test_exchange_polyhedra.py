@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from grainlab import cli, experiments
-from grainlab.io import formats, results
+from grainlab.io import results
+from grainlab.io.polyhedra import BODY_COLUMNS, read_polyhedra
 from grainlab.lab import preparation
 from grainlab.shapes import shapefile, toyoura
 from grainlab.shapes.table import ShapeTable
@@ -52,7 +53,7 @@ def test_export_then_import_gives_back_the_same_doubles(sample, tmp_path, units)
     assert info["n"] == N and info["shapes"] == 3
     doc = json.loads(f.read_text())
     assert doc["format"] == "grainlab-polyhedra" and doc["version"] == 1 and doc["units"] == units
-    assert doc["bodies"]["columns"] == list(formats.BODY_COLUMNS) and len(doc["bodies"]["rows"]) == N
+    assert doc["bodies"]["columns"] == list(BODY_COLUMNS) and len(doc["bodies"]["rows"]) == N
     assert all(s["format"] == "grainlab-shape" and s["sha256"] == shapefile.checksum(s) for s in doc["shapes"])
     if units == "mm":  # lengths in the file's unit, the rest as is
         a, _ = results.load_sample(sample)
@@ -82,7 +83,7 @@ def test_the_axis_permutes_the_coordinates_and_rotates_the_orientations(sample, 
     np.testing.assert_allclose(b["quat"], a["quat"], rtol=0, atol=4e-16)  # a rotation: exact to rounding
 
     # the file's bodies, in the file's axes, are the sample's bodies with the axes permuted back
-    raw = formats.read_polyhedra(f, "mm")
+    raw = read_polyhedra(f, "mm")
     perm = {"x": [1, 2, 0], "y": [2, 0, 1]}[axis]  # grainlab's (x, y, z) = the file's axes [perm]
     np.testing.assert_array_equal(raw.pos[:, perm], a["pos"])
     table = ShapeTable.of(raw.shapes)

@@ -9,6 +9,10 @@ import pytest
 
 from grainlab import cli, experiments
 from grainlab.io import formats, results
+from grainlab.io.liggghts import read_liggghts_data, read_liggghts_dump
+from grainlab.io.packing import UNITS
+from grainlab.io.vtk import read_vtk
+from grainlab.io.yade import read_yade
 
 RNG = np.random.default_rng(3)
 
@@ -88,7 +92,7 @@ def test_vtk_polydata_is_read_by_vtk_itself_and_vtk_files_of_others_are_read(sam
     writer.SetInputData(poly)
     writer.SetFileTypeToASCII()
     writer.Write()
-    p = formats.read_vtk(tmp_path / "ascii.vtk")
+    p = read_vtk(tmp_path / "ascii.vtk")
     reader.SetFileName(str(tmp_path / "ascii.vtk"))
     reader.Update()
     out = reader.GetOutput()  # what VTK itself reads from its file (it prints 11 significant digits)
@@ -123,12 +127,12 @@ def test_vtk_polydata_is_read_by_vtk_itself_and_vtk_files_of_others_are_read(sam
         text = (tmp_path / "full.vtk").read_bytes()
         assert b"CELL_DATA" in text and b"METADATA" in text
         assert text.index(b"CELL_DATA") < text.index(b"POINT_DATA")
-        p = formats.read_vtk(tmp_path / "full.vtk")
+        p = read_vtk(tmp_path / "full.vtk")
         np.testing.assert_allclose(p.radius, a["radius"], rtol=0 if binary else 1e-10)
     mesh = meshio.Mesh(a["pos"], [("vertex", np.arange(60)[:, None])], point_data={"diameter": 2 * a["radius"]})
     for name in ("m.vtk", "m.vtu"):
         mesh.write(tmp_path / name)
-        p = formats.read_vtk(tmp_path / name)
+        p = read_vtk(tmp_path / name)
         np.testing.assert_array_equal(p.pos, a["pos"])
         np.testing.assert_array_equal(p.radius, a["radius"])
 
@@ -141,7 +145,7 @@ def test_a_damaged_vtu_and_scaled_dump_units(tmp_path, capsys):
     dump = tmp_path / "d.dump"  # scaled coordinates are fractions; the radius is a length in --units
     dump.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS ff ff ff\n0 10\n0 10\n0 10\n"
                     "ITEM: ATOMS id xs ys zs radius\n1 0.5 0.5 0.5 1.5\n")
-    p = formats.read_liggghts_dump(dump, formats.UNITS["mm"])
+    p = read_liggghts_dump(dump, UNITS["mm"])
     np.testing.assert_array_equal(p.pos, [[0.005, 0.005, 0.005]])
     np.testing.assert_array_equal(p.radius, [0.0015])
 
@@ -151,7 +155,7 @@ def test_liggghts_files_as_liggghts_writes_them(tmp_path):
     data.write_text("LIGGGHTS data file\n\n2 atoms\n1 atom types\n\n0 10 xlo xhi\n0 10 ylo yhi\n0 20 zlo zhi\n\n"
                     "Atoms # granular\n\n2 1 2.0 2500 5 5 15 0 0 0\n# a comment\n1 1 3.0 2500 5 5 4\n\n"
                     "Velocities\n\n1 0 0 0 0 0 0\n")
-    p = formats.read_liggghts_data(data, formats.UNITS["mm"])
+    p = read_liggghts_data(data, UNITS["mm"])
     np.testing.assert_array_equal(p.pos, [[0.005, 0.005, 0.004], [0.005, 0.005, 0.015]])  # sorted by atom id
     np.testing.assert_array_equal(p.radius, [0.0015, 0.001])
     np.testing.assert_array_equal(p.box[1], [0.01, 0.01, 0.02])
@@ -160,7 +164,7 @@ def test_liggghts_files_as_liggghts_writes_them(tmp_path):
     frame = ("ITEM: TIMESTEP\n{t}\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n0 10\n0 10\n0 20\n"
              "ITEM: ATOMS id type xs ys zs diameter\n2 1 0.5 0.5 {z} 2.0\n1 1 0.5 0.5 0.2 3.0\n")
     dump.write_text(frame.format(t=0, z=0.9) + frame.format(t=1000, z=0.75))
-    p = formats.read_liggghts_dump(dump)
+    p = read_liggghts_dump(dump)
     np.testing.assert_allclose(p.pos, [[5, 5, 4], [5, 5, 15]], rtol=1e-15)  # last frame, scaled coordinates
     np.testing.assert_array_equal(p.radius, [1.5, 1.0])
 
@@ -239,7 +243,7 @@ def test_an_imported_packing_runs_a_triaxial_test_and_a_run_exports(sample, tmp_
     assert experiments.run_triaxial(cfg, out, sample=tmp_path / "s.npz", progress=False)["status"] == "complete"
     info = experiments.export_packing(out, "liggghts-dump", tmp_path / "final.dump")
     assert info["n"] == 60
-    p = formats.read_liggghts_dump(tmp_path / "final.dump")
+    p = read_liggghts_dump(tmp_path / "final.dump")
     tx = experiments.checkpoint.read_latest(out)[0]
     np.testing.assert_array_equal(p.pos, tx.sim.particles.pos)
     assert p.box[1][2] < 0.03  # the compressed box of the final state
@@ -262,7 +266,7 @@ def test_yade_reads_our_export_and_we_read_yades(sample, tmp_path):
     seen = np.array(json.loads((tmp_path / "seen.json").read_text()))
     np.testing.assert_array_equal(seen[:, :3], a["pos"])  # YADE parsed our doubles exactly
     np.testing.assert_array_equal(seen[:, 3], a["radius"])
-    p = formats.read_yade(tmp_path / "theirs.txt")
+    p = read_yade(tmp_path / "theirs.txt")
     np.testing.assert_allclose(p.pos, a["pos"], rtol=5e-6)  # YADE's export.text prints 6 significant digits
     np.testing.assert_allclose(p.radius, a["radius"], rtol=5e-6)
 

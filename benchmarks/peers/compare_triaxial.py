@@ -32,7 +32,7 @@ import numpy as np
 
 from grainlab.experiments import config
 from grainlab import experiments
-from grainlab.io import formats, results
+from grainlab.io import formats, packing, results
 from grainlab.lab import preparation
 from grainlab.lab.triaxial import COLUMNS, Triaxial
 from grainlab.engine.walls import box_corners
@@ -51,7 +51,7 @@ def make_case(sample, folder: Path, inertial_number: float, axial_strain: float,
     folder.mkdir(parents=True, exist_ok=True)
     w = sim.walls
     lo, hi = (c.tolist() for c in box_corners(w))
-    formats.write_packing(folder / "packing.csv", "table", formats.Packing(sim.particles.pos, sim.particles.radius))
+    formats.write(folder / "packing.csv", "table", packing.Packing(sim.particles.pos, sim.particles.radius))
     density = float(sim.particles.mass[0] / sim.particles.volume()[0])
     case = {"box_lo": lo, "box_hi": hi, "emod": law.emod, "kn_ks": law.kn_ks, "mu": law.mu, "mu_r": law.mu_r,
             "density": density, "dt": sim.dt, "damping": sim.damping, "strain_rate": tx.strain_rate, "sigma3": 400e3,

@@ -10,15 +10,15 @@ import numpy as np
 from grainlab import __version__
 from grainlab.engine.walls import box as box_walls
 from grainlab.experiments import checkpoint
-from grainlab.io import formats, results
+from grainlab.io import formats, packing, polyhedra, results
 from grainlab.lab import preparation
 
 
 def _check_exchange(fmt: str, units: str, axis: str, out: Path) -> None:
     if fmt not in formats.FORMATS:
         raise ValueError(f"--format = {fmt!r}: must be one of {', '.join(formats.FORMATS)}")
-    if units not in formats.UNITS:
-        raise ValueError(f"--units = {units!r}: must be one of {', '.join(formats.UNITS)}")
+    if units not in packing.UNITS:
+        raise ValueError(f"--units = {units!r}: must be one of {', '.join(packing.UNITS)}")
     if axis not in ("x", "y", "z"):
         raise ValueError(f"--axis = {axis!r}: must be x, y or z")
     if not out.parent.is_dir():
@@ -39,27 +39,27 @@ def import_packing(file, fmt: str, out, units: str = "m", axis: str = "z", box=N
     out = Path(out)
     if fmt == "polyhedra":
         return _import_polyhedra(file, out, units, axis, box, overlap_tol)
-    scale = formats.UNITS[units]
+    scale = packing.UNITS[units]
     try:
         raw = formats.READERS[fmt](file, scale)
-    except formats.FormatError:
+    except packing.FormatError:
         raise
     except (ValueError, IndexError, TypeError, AttributeError, KeyError, OSError) as e:  # a damaged file
-        raise formats.FormatError(f"{str(file)!r}: not a readable {fmt} file ({type(e).__name__}: {e})") from None
+        raise packing.FormatError(f"{str(file)!r}: not a readable {fmt} file ({type(e).__name__}: {e})") from None
     if box is not None:
-        raw.box = tuple(np.array([formats.to_metres(repr(float(v)), scale) for v in b]) for b in box)
+        raw.box = tuple(np.array([packing.to_metres(repr(float(v)), scale) for v in b]) for b in box)
         where = "given"
     elif raw.box is not None:
         where = "file"
     else:
         raw.box = (np.min(raw.pos - raw.radius[:, None], axis=0), np.max(raw.pos + raw.radius[:, None], axis=0))
         where = "bounding box of the spheres"
-    p = formats.to_grainlab(raw, axis)
-    formats.check(file, p, p.box, overlap_tol)
+    p = packing.to_grainlab(raw, axis)
+    packing.check(file, p, p.box, overlap_tol)
     rho = p.density if p.density is not None else np.full(p.n, density)
     if np.any(~(rho > 0)):
         b = int(np.argmax(~(rho > 0)))
-        raise formats.FormatError(f"{str(file)!r}: row {int(p.rows[b])}: density {float(rho[b])!r}: must be > 0")
+        raise packing.FormatError(f"{str(file)!r}: row {int(p.rows[b])}: density {float(rho[b])!r}: must be > 0")
     walls = box_walls(*p.box)
     arrays = dict(zip(results.SAMPLE_ARRAYS, (p.pos, p.radius, rho, walls.point, walls.normal)))
     meta = {"grainlab": __version__, "imported": {"file": str(Path(file).resolve()), "sha256": results.file_sha256(file),
@@ -91,14 +91,14 @@ def export_packing(source, fmt: str, out, units: str = "m", axis: str = "z") -> 
         raise ValueError(f"--format polyhedra: {str(source)!r} holds spheres, not polyhedra; use a sphere format "
                          f"({', '.join(formats.SPHERE_FORMATS)})")
     if polyhedral:
-        stored = formats.Polyhedra(arrays["pos"], arrays["size"], arrays["quat"], arrays["shape"], arrays["density"],
-                                   _templates(arrays, names), preparation.sample_box(arrays))
-        p = formats.from_grainlab(stored, axis)
-        formats.write_packing(out, fmt, p, formats.UNITS[units])
+        stored = polyhedra.Polyhedra(arrays["pos"], arrays["size"], arrays["quat"], arrays["shape"],
+                                     arrays["density"], _templates(arrays, names), preparation.sample_box(arrays))
+        p = packing.from_grainlab(stored, axis)
+        formats.write(out, fmt, p, packing.UNITS[units])
         return {"out": str(out), "format": fmt, "n": p.n, "shapes": len(p.shapes), "units": units, "axis": axis}
-    stored = formats.Packing(arrays["pos"], arrays["radius"], arrays["density"], preparation.sample_box(arrays))
-    p = formats.from_grainlab(stored, axis)
-    formats.write_packing(out, fmt, p, formats.UNITS[units])
+    stored = packing.Packing(arrays["pos"], arrays["radius"], arrays["density"], preparation.sample_box(arrays))
+    p = packing.from_grainlab(stored, axis)
+    formats.write(out, fmt, p, packing.UNITS[units])
     return {"out": str(out), "format": fmt, "n": p.n, "units": units, "axis": axis}
 
 
@@ -125,18 +125,18 @@ def _import_polyhedra(file, out: Path, units: str, axis: str, box, overlap_tol: 
     from grainlab.shapes.table import ShapeTable
 
     try:
-        raw = formats.read_polyhedra(file, units)
-    except formats.FormatError:
+        raw = polyhedra.read_polyhedra(file, units)
+    except packing.FormatError:
         raise
     except (ValueError, IndexError, TypeError, AttributeError, KeyError, OSError) as e:  # a damaged file
-        raise formats.FormatError(f"{str(file)!r}: not a readable polyhedra file ({type(e).__name__}: {e})") from None
+        raise packing.FormatError(f"{str(file)!r}: not a readable polyhedra file ({type(e).__name__}: {e})") from None
     where = "file"
     if box is not None:
-        scale = formats.UNITS[units]
-        raw.box = tuple(np.array([formats.to_metres(repr(float(v)), scale) for v in b]) for b in box)
+        scale = packing.UNITS[units]
+        raw.box = tuple(np.array([packing.to_metres(repr(float(v)), scale) for v in b]) for b in box)
         where = "given"
-    p = formats.to_grainlab(raw, axis)
-    formats.check_polyhedra(file, p, p.box, overlap_tol)
+    p = packing.to_grainlab(raw, axis)
+    polyhedra.check_polyhedra(file, p, p.box, overlap_tol)
     table = ShapeTable.of(p.shapes)
     walls = box_walls(*p.box)
     arrays = dict(zip(results.SAMPLE_ARRAYS, (p.pos, p.size * table.bound[p.shape], p.density, walls.point,

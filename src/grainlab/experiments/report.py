@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from grainlab.io.formats import vtk_points, vtk_polyhedra
 from grainlab.io.results import read_csv_rows, write_atomic
+from grainlab.io.vtk import vtk_points, vtk_polyhedra
 from grainlab.lab.triaxial import COLUMNS
 
 
