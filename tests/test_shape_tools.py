@@ -75,6 +75,28 @@ def test_group2_shortens_l1_and_keeps_l2_l3(shipped, particle):
     assert g2.sphericity > g1.sphericity  # Fig. 3: Group 2 (lower aspect ratio) is more spherical
 
 
+# The build runs eigen-decompositions and hulls through LAPACK, whose kernels differ in the last bits
+# between CPUs (seen: up to 1.1e-15 on these unit-size shapes, a few ulps); 1e-12 leaves a margin of 1000×
+# and is far below any length the shapes carry (their rounding is 1e-4).
+BUILD_RTOL = 1e-12
+
+
+def _same_document(fresh, stored, where=""):
+    """Equal JSON documents: text, integers and structure exactly, floats within BUILD_RTOL."""
+    if isinstance(stored, dict):
+        assert sorted(fresh) == sorted(stored), where
+        for k in stored:
+            _same_document(fresh[k], stored[k], f"{where}.{k}")
+    elif isinstance(stored, list):
+        assert len(fresh) == len(stored), where
+        for i, (a, b) in enumerate(zip(fresh, stored)):
+            _same_document(a, b, f"{where}[{i}]")
+    elif isinstance(stored, float):
+        assert fresh == pytest.approx(stored, rel=BUILD_RTOL, abs=BUILD_RTOL), where
+    else:
+        assert fresh == stored and type(fresh) is type(stored), where
+
+
 def test_build_reproduces_the_shipped_files(tmp_path, shipped):
     version = shipped["toyoura-g1-P1"].meta["grainlab_version"]  # the version that wrote them
     paths = toyoura.build(tmp_path, version=version)
@@ -84,8 +106,9 @@ def test_build_reproduces_the_shipped_files(tmp_path, shipped):
             fresh = json.load(f)
         with (toyoura.data_dir() / p.name).open() as f:
             stored = json.load(f)
-        assert fresh["sha256"] == stored["sha256"] == shapefile.checksum(stored), p.name
-        assert p.read_bytes() == (toyoura.data_dir() / p.name).read_bytes()
+        assert stored["sha256"] == shapefile.checksum(stored) and fresh["sha256"] == shapefile.checksum(fresh), p.name
+        _same_document({k: v for k, v in fresh.items() if k != "sha256"},
+                       {k: v for k, v in stored.items() if k != "sha256"}, p.name)
 
 
 def test_load_names_and_groups(shipped):

@@ -13,7 +13,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from grainlab.studies import calibration, htmlreport, paper, sweep
+from grainlab.studies import calibration, htmlreport, paper, paper_figures, sweep
 from grainlab.experiments import config
 from grainlab.lab.triaxial import COLUMNS
 
@@ -42,12 +42,12 @@ def test_every_sphere_figure_quick(figures, dask_client):
         rows = list(csv.DictReader((folder / "data.csv").open()))
         assert rows, name
         stored = json.loads((folder / "figure.json").read_text())
-        assert stored["statement"] == paper.FIGURES[name].statement and stored["quick"] is True
+        assert stored["statement"] == paper_figures.FIGURES[name].statement and stored["quick"] is True
         assert stored["verdict"] in ("holds", "does not hold", "not tested") and stored["verdict_text"]
         assert stored["failed_runs"] == 0
     # Fig. 6: the plotted porosities are the runs' own
     fig6 = list(csv.DictReader((out / "fig6" / "data.csv").open()))
-    assert [int(r["n"]) for r in fig6] == list(paper.REV_N_QUICK)
+    assert [int(r["n"]) for r in fig6] == list(paper_figures.REV_N_QUICK)
     for r, run in zip(fig6, written["fig6"]["runs"]):
         summary = json.loads((out / run["folder"] / "summary.json").read_text())
         assert float(r["n_b"]) == summary["initial"]["porosity"] and float(r["n_c"]) == summary["initial"]["local_porosity"]
@@ -72,12 +72,12 @@ def _history(n_rows, q_peak, ev_end):
 
 def test_rev_criterion_against_hand_made_responses():
     def result(n, q, ev):
-        return paper.Result(f"N = {n}", {"n": n}, {}, _history(41, q, ev))
+        return paper_figures.Result(f"N = {n}", {"n": n}, {}, _history(41, q, ev))
 
     # peak q 3 % and 10 % off the largest N; εv 0.004 and 0.002 off at the end
     res = [result(400, 1100.0, -0.05), result(2000, 1030.0, -0.054), result(7500, 1000.0, -0.056),
            result(14500, 1000.0, -0.058)]
-    rev = paper.rev_criterion(res)
+    rev = paper_figures.rev_criterion(res)
     table = rev["against_largest_n"]
     assert table[400]["peak_q_relative_difference"] == pytest.approx(0.10)
     assert table[2000]["peak_q_relative_difference"] == pytest.approx(0.03)
@@ -85,12 +85,12 @@ def test_rev_criterion_against_hand_made_responses():
     assert [table[n]["within"] for n in (400, 2000, 7500, 14500)] == [False, True, True, True]
     assert rev["smallest_converged_n"] == 2000
     res[1] = result(2000, 1030.0, -0.064)  # εv 0.006 off: 2000 is out, 7500 is the first converged
-    assert paper.rev_criterion(res)["smallest_converged_n"] == 7500
+    assert paper_figures.rev_criterion(res)["smallest_converged_n"] == 7500
 
 
 def test_paper_cli_list_unknown_and_scheduler(figures, dask_client):
     p = _cli("paper", "list")
-    assert p.returncode == 0 and all(name in p.stdout for name in paper.FIGURES)
+    assert p.returncode == 0 and all(name in p.stdout for name in paper_figures.FIGURES)
     p = _cli("paper", "fig99", "--out", "x")
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "figure 'fig99': unknown" in p.stderr
     p = _cli("paper", "fig20", "--lab", "lab.csv", "--out", "x")
@@ -129,7 +129,7 @@ def test_calibrate_recovers_a_known_rolling_resistance_then_validate(figures, da
     out, written = figures
     truth = next(r for r in written["fig8"]["runs"] if r["label"] == "μr = 0.38")
     lab = _lab_from(out / truth["folder"], tmp_path / "lab.csv")
-    base = {**paper.QUICK["spheres"], "porosity": paper.QUICK_POROSITY, "record_every": 0.002}
+    base = {**paper_figures.QUICK["spheres"], "porosity": paper_figures.QUICK_POROSITY, "record_every": 0.002}
     cal = tmp_path / "cal"
     info = calibration.calibrate(lab, ["mu_r"], [(0.0, 0.6)], cal, base=base, maxiter=1, popsize=5,
                                  client=dask_client, progress=False)
@@ -139,7 +139,7 @@ def test_calibrate_recovers_a_known_rolling_resistance_then_validate(figures, da
     assert min(float(t["objective"]) for t in trials) == info["best_objective"]
     assert info["best_by_generation"][-1] == info["best_objective"] and len(info["best_by_generation"]) == 2
     best = config.resolve(config=str(cal / "best.toml"))
-    assert best["mu_r"] == info["best"]["mu_r"] and best["porosity"] == paper.QUICK_POROSITY
+    assert best["mu_r"] == info["best"]["mu_r"] and best["porosity"] == paper_figures.QUICK_POROSITY
     for name in ("fit.png", "objective.png", "table.csv", "table.parquet"):
         assert (cal / name).is_file()
     # rerun: every trial is already there, nothing runs again
@@ -154,7 +154,7 @@ preset = "paper-spheres"
 [base]
 n = 400
 psd = "uniform-1.7"
-porosity = {paper.QUICK_POROSITY}
+porosity = {paper_figures.QUICK_POROSITY}
 axial_strain = 0.01
 record_every = 0.002
 [[runs]]
@@ -227,44 +227,44 @@ def _result(label, q_peak=1000.0, ev_end=-0.05, z0=5.0, a0=0.0, p_min=300.0, **c
     h["p_kPa"] = np.linspace(400.0, p_min, 21)
     h["friction_angle_deg"] = np.linspace(0.0, 40.0, 21)
     base = {"porosity": 0.40, "p0": 400e3, "shapes": "spheres", "path": "drained-compression"}
-    return paper.Result(label, {**base, **cfg}, {}, h)
+    return paper_figures.Result(label, {**base, **cfg}, {}, h)
 
 
 def test_figure_verdicts_against_hand_made_results():
     """Each figure's check on results built to satisfy or break the paper's statement."""
-    order_curve = paper.FIGURES["fig10"].check
+    order_curve = paper_figures.FIGURES["fig10"].check
     good = [_result("rounding 0.0001", 1200.0, -0.07), _result("rounding 0.01", 1100.0, -0.06),
             _result("rounding 0.5", 900.0, -0.03)]
     assert order_curve(good, False)["verdict"] == "holds"
     assert order_curve(good[::-1], False)["verdict"] == "does not hold"
     assert order_curve(good[:1], False)["verdict"] == "not tested"
-    order_fabric = paper.FIGURES["fig13"].check
+    order_fabric = paper_figures.FIGURES["fig13"].check
     g = [_result("Group 1", z0=5.5, a0=-0.25), _result("Group 2", z0=5.0, a0=-0.10)]
     assert order_fabric(g, False)["verdict"] == "holds"
     g[1] = _result("Group 2", z0=5.0, a0=-0.30)  # more anisotropic: breaks it
     assert order_fabric(g, False)["verdict"] == "does not hold"
-    sets = paper.FIGURES["fig15"].check
+    sets = paper_figures.FIGURES["fig15"].check
     s = [_result("Set 1 (isotropic compaction)", 1000.0, a0=-0.2), _result("Set 2 (deposition)", 950.0, a0=0.26)]
     assert sets(s, False)["verdict"] == "holds"
     s[1] = _result("Set 2 (deposition)", 800.0, a0=0.26)  # 20 % weaker
     assert sets(s, False)["verdict"] == "does not hold"
-    und = paper.FIGURES["fig16"].check
+    und = paper_figures.FIGURES["fig16"].check
     u = [_result("Set 1, extension", -600.0), _result("Set 2, extension", -300.0)]
     for r in u:
         r.history["q_kPa"] = np.linspace(0.0, r.history["q_kPa"].min(), 21)
     assert und(u, False)["verdict"] == "holds" and und(u[::-1][:1], False)["verdict"] == "not tested"
-    contractive = paper.FIGURES["fig20"].check
+    contractive = paper_figures.FIGURES["fig20"].check
     pair = [_result("c", p_min=300.0, path="undrained-compression"), _result("e", p_min=200.0, path="undrained-extension")]
     assert contractive(pair, False)["verdict"] == "holds"
     pair[1] = _result("e", p_min=350.0, path="undrained-extension")
     assert contractive(pair, False)["verdict"] == "does not hold"
-    z0 = paper.FIGURES["fig22"].check
+    z0 = paper_figures.FIGURES["fig22"].check
     both = [_result("s", z0=4.5), _result("p", z0=5.5, shapes="toyoura-g1")]
     assert z0(both, False)["verdict"] == "holds"
     assert z0([both[0], _result("p", z0=4.0, shapes="toyoura-g1")], False)["verdict"] == "does not hold"
     other_p0 = [_result("s", z0=4.5), _result("p", z0=5.5, shapes="toyoura-g1", p0=200e3)]  # not a pair: σ3 differs
     assert z0(other_p0, False)["verdict"] == "not tested"
-    validation = paper.FIGURES["fig18"].check
+    validation = paper_figures.FIGURES["fig18"].check
     v = [_result("a", 1200.0), _result("b", 900.0, porosity=0.45), _result("c", 700.0, p0=200e3)]
     assert validation(v, False)["verdict"] == "not tested"  # the fit needs the lab curves
     assert validation(v, False)["ordering_check"] == "holds"
@@ -273,24 +273,24 @@ def test_figure_verdicts_against_hand_made_results():
 
 
 def test_polyhedral_figures_plan_their_runs_from_the_paper():
-    runs = dict(paper.FIGURES["fig10"].runs(False))
-    assert [c["rounding"] for c in runs.values()] == list(paper.ROUNDINGS)
+    runs = dict(paper_figures.FIGURES["fig10"].runs(False))
+    assert [c["rounding"] for c in runs.values()] == list(paper_figures.ROUNDINGS)
     assert all(c["preset"] == "paper-polyhedra-set1" and c["p0"] == 200e3 for c in runs.values())
     assert all(c["porosity"] == pytest.approx(0.671 / 1.671) for c in runs.values())
-    fig21 = paper.FIGURES["fig21"].runs(False)
+    fig21 = paper_figures.FIGURES["fig21"].runs(False)
     assert len(fig21) == 12 and {c["path"] for _, c in fig21} == {"undrained-compression", "undrained-extension"}
     assert {c["preset"] for _, c in fig21} == {"paper-polyhedra-set2"} and {c["p0"] for _, c in fig21} == {400e3}
     # both models address the same drained tests (Section 3.4): each one's calibration is among the other's
-    spheres = [(c["porosity"], c["p0"]) for _, c in paper.FIGURES["fig18"].runs(False)]
-    poly = [(c["porosity"], c["p0"]) for _, c in paper.FIGURES["fig19"].runs(False)]
+    spheres = [(c["porosity"], c["p0"]) for _, c in paper_figures.FIGURES["fig18"].runs(False)]
+    poly = [(c["porosity"], c["p0"]) for _, c in paper_figures.FIGURES["fig19"].runs(False)]
     assert spheres == poly and (pytest.approx(0.668 / 1.668), 400e3) == spheres[0]
     assert (pytest.approx(0.671 / 1.671), 200e3) == spheres[1]
-    fig17 = [c for _, c in paper.FIGURES["fig17"].runs(False)]
+    fig17 = [c for _, c in paper_figures.FIGURES["fig17"].runs(False)]
     assert [c["preset"] for c in fig17] == ["paper-spheres", "paper-polyhedra-set2"]
     assert [c["p0"] for c in fig17] == [400e3, 200e3]
     groups = paper.check_names(["polyhedra"])
     assert groups[0] == "fig9" and "fig22" in groups and "fig8" not in groups
-    assert paper.check_names(["all"]) == list(paper.FIGURES)
+    assert paper.check_names(["all"]) == list(paper_figures.FIGURES)
 
 
 @pytest.mark.slow

@@ -463,6 +463,28 @@ def lift_levels(polygon, l3_over_l2: float = 0.75, n_vertices: int = 128) -> int
     return _plan(_frame_and_ring(p), float(l3_over_l2), int(n_vertices), None)[0]
 
 
+def _level_points(ring, rank, K: int, counts, a: float, n_vertices: int) -> np.ndarray:
+    """The points of :func:`lift` before the perturbation: K levels of nested outline subsets (``rank``,
+    most significant last) at heights ±``a`` cos φ_k, scaled by sin φ_k, and the two poles."""
+    h = ring.shape[0]
+    if n_vertices < 5:  # a tetrahedron: a triangle and one pole
+        idx = np.sort(rank[-3:])
+        return np.vstack([np.column_stack([ring[idx], np.zeros(3)]), [[0.0, 0.0, a]]])
+    phi = np.pi * np.arange(1, K + 1) / (K + 1)
+    half = np.sin(phi[: (K + 1) // 2])
+    sines = np.concatenate([half, half[::-1][K % 2:]])  # exactly symmetric
+    zs = a * np.cos(phi)
+    zs[K - 1 - np.arange(K // 2)] = -zs[: K // 2]
+    if K % 2:
+        zs[K // 2] = 0.0
+    parts = [[[0.0, 0.0, a]]]
+    for sk, zk, nk in zip(sines, zs, counts):
+        idx = np.sort(rank[h - nk:])
+        parts.append(np.column_stack([sk * ring[idx], np.full(nk, zk)]))
+    parts.append([[0.0, 0.0, -a]])
+    return np.vstack(parts)
+
+
 def lift(polygon, l3_over_l2: float = 0.75, n_vertices: int = 128, seed: int = 0, *,
          levels: int | None = None) -> np.ndarray:
     """Points [m, 3] whose convex hull is a 3D grain core made from a 2D outline (Section 2.3).
@@ -511,23 +533,7 @@ def lift(polygon, l3_over_l2: float = 0.75, n_vertices: int = 128, seed: int = 0
     K, counts, L2, a = _plan(ring, ratio, n_vertices, levels)
     rank = importance_order(ring)
 
-    if n_vertices < 5:  # a tetrahedron: a triangle and one pole
-        idx = np.sort(rank[-3:])
-        pts = np.vstack([np.column_stack([ring[idx], np.zeros(3)]), [[0.0, 0.0, a]]])
-    else:
-        phi = np.pi * np.arange(1, K + 1) / (K + 1)
-        half = np.sin(phi[: (K + 1) // 2])
-        sines = np.concatenate([half, half[::-1][K % 2:]])  # exactly symmetric
-        zs = a * np.cos(phi)
-        zs[K - 1 - np.arange(K // 2)] = -zs[: K // 2]
-        if K % 2:
-            zs[K // 2] = 0.0
-        parts = [[[0.0, 0.0, a]]]
-        for sk, zk, nk in zip(sines, zs, counts):
-            idx = np.sort(rank[h - nk:])
-            parts.append(np.column_stack([sk * ring[idx], np.full(nk, zk)]))
-        parts.append([[0.0, 0.0, -a]])
-        pts = np.vstack(parts)
+    pts = _level_points(ring, rank, K, counts, a, n_vertices)
 
     rng = np.random.default_rng(seed)
     pts = pts + rng.normal(scale=1e-6 * L2, size=pts.shape)

@@ -148,18 +148,9 @@ def _plot_history(path: Path, trials: list[dict]) -> None:
     _save_png(fig, path)
 
 
-def calibrate(lab, params, bounds, out, base: dict | None = None, weights: dict | None = None, maxiter: int = 10,
-              popsize: int = 5, seed: int = 1, **cluster) -> dict:
-    """Fit ``params`` within ``bounds`` to the lab test ``lab`` (a CSV path), the test itself being
-    ``base`` (a config: preset, porosity, p0, n, path, ...; its axial strain defaults to the lab's
-    largest); trials in ``out/runs``. Returns and writes ``calibration.json``; also ``trials.csv``,
-    ``best.toml`` (the full config with the best set, for ``--config``), ``fit.png`` and
-    ``objective.png``. ``cluster``: :class:`sweep.Sweeper`'s options."""
-    from scipy.optimize import differential_evolution
-
-    weights = weights or {"q": 1.0, "ev": 1.0}
-    lab_path = str(Path(lab).resolve())
-    curves = read_lab(lab, weights)
+def _calibration_test(lab, curves: dict, base: dict | None, maxiter: int, popsize: int, seed: int) -> dict:
+    """The checked config of :func:`calibrate`'s test (``base``, its axial strain the lab's largest by
+    default), after checking the optimiser's options and the lab's strains; ``ValueError`` otherwise."""
     for name, value, low in (("--maxiter", maxiter, 1), ("--popsize", popsize, 1), ("--optimiser-seed", seed, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ValueError(f"{name} = {value!r}: must be an integer >= {low}")
@@ -175,6 +166,22 @@ def calibrate(lab, params, bounds, out, base: dict | None = None, weights: dict 
         raise ValueError(f"path = {cfg0['path']!r}: the calibration test is a drained compression (Section 3.4)")
     if cfg0["axial_strain"] <= 0.0:
         raise ValueError(f"--lab {str(lab)!r}: its axial strains must be > 0 (compression shortens the sample)")
+    return cfg0
+
+
+def calibrate(lab, params, bounds, out, base: dict | None = None, weights: dict | None = None, maxiter: int = 10,
+              popsize: int = 5, seed: int = 1, **cluster) -> dict:
+    """Fit ``params`` within ``bounds`` to the lab test ``lab`` (a CSV path), the test itself being
+    ``base`` (a config: preset, porosity, p0, n, path, ...; its axial strain defaults to the lab's
+    largest); trials in ``out/runs``. Returns and writes ``calibration.json``; also ``trials.csv``,
+    ``best.toml`` (the full config with the best set, for ``--config``), ``fit.png`` and
+    ``objective.png``. ``cluster``: :class:`sweep.Sweeper`'s options."""
+    from scipy.optimize import differential_evolution
+
+    weights = weights or {"q": 1.0, "ev": 1.0}
+    lab_path = str(Path(lab).resolve())
+    curves = read_lab(lab, weights)
+    cfg0 = _calibration_test(lab, curves, base, maxiter, popsize, seed)
     out = Path(out)
     trials: list[dict] = []
     generation = [0]  # the optimiser's generation being evaluated
