@@ -111,8 +111,13 @@ def render_sample(path, sim, view_axis: int = 1) -> None:
     ax.set_xlim(p.pos[:, axes[0]].min() - p.radius.max(), p.pos[:, axes[0]].max() + p.radius.max())
     ax.set_ylim(p.pos[:, axes[1]].min() - p.radius.max(), p.pos[:, axes[1]].max() + p.radius.max())
     ax.set_aspect("equal")
-    ax.set_xlabel(f"{'xyz'[axes[0]]} (m)")
-    ax.set_ylabel(f"{'xyz'[axes[1]]} (m)")
+    from matplotlib.ticker import FuncFormatter
+
+    in_mm = FuncFormatter(lambda v, _: f"{1e3 * v:g}")  # positions stay in m; the axes read in mm
+    ax.xaxis.set_major_formatter(in_mm)
+    ax.yaxis.set_major_formatter(in_mm)
+    ax.set_xlabel(f"{'xyz'[axes[0]]} (mm)")
+    ax.set_ylabel(f"{'xyz'[axes[1]]} (mm)")
     fig.tight_layout()
     save_png(fig, path)
 
