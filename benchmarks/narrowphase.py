@@ -23,12 +23,12 @@ fresh processes: with an empty Numba cache (true compile) and with the cache fil
 same-process first call. Output: JSON to ``--out`` (default benchmarks/results/narrowphase.json), also
 printed.
 
-``--baseline PATH`` times another version of grainlab/shapes/gjk.py (e.g. the previous commit's, from
+``--baseline PATH`` times another (single-file) version of the narrow phase (e.g. an old one, from
 ``git show ebd468e:src/grainlab/shapes/gjk.py``) on the same configurations in the same run; ``--packing
 SAMPLE`` adds the queries of a real polyhedral packing, their counts (supports, EPA runs, allocations), and
 the pair kernel and the DEM step, before / after (benchmarks/narrowphase_packing.py).
 
-Warm penetrating queries mostly take the certified facet path (see the gjk module docstring); vertex–vertex
+Warm penetrating queries mostly take the certified facet path (see the narrowphase docstring); vertex–vertex
 contacts (``penetrating_vertex_contact``: the origin within the depth of a vertex of D) cannot be certified
 by a facet and fall back to EPA.
 """
@@ -230,7 +230,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "narrowphase.json"))
     ap.add_argument("--baseline", default=None,
-                    help="another version of grainlab/shapes/gjk.py, timed on the same configurations")
+                    help="another (single-file) version of the narrow phase, timed on the same configurations")
     ap.add_argument("--packing", default=None,
                     help="a polyhedral grainlab sample: also time the queries of a real packing "
                          "(benchmarks/narrowphase_packing.py)")

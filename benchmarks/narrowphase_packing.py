@@ -8,7 +8,7 @@ that step — and timed in a compiled single-thread loop, per class:
 * ``penetrating``: the cores overlap (d_s < 0: the common case with the paper's relative rounding 1e-4);
 * ``separated``: the cores are apart (the rounded bodies may still touch).
 
-``--baseline PATH`` times another version of the module (a copy of ``grainlab/shapes/gjk.py``) on the same
+``--baseline PATH`` times another version of the narrow phase (a single file, e.g. the old gjk.py) on the same
 queries in the same process, and compares the answers. ``--counts N`` re-runs up to N queries per class in
 a child process with Numba's JIT disabled, the module's functions wrapped by counters: support calls (two
 per support of D) and climbs that moved, GJK and EPA runs, EPA face planes, buffers allocated (np.empty),
@@ -21,7 +21,7 @@ stdout).
 Numba's cache does not follow imports: grainlab.engine.interaction's cached kernels keep the narrow phase they
 were compiled with, and loading them makes that old code answer even direct calls of core_query in the
 same process (same symbol names). So this refuses to run while those cache entries are older than
-gjk.py (delete them: src/grainlab/__pycache__/interaction.polyhedron_*).
+the narrow phase (delete them: src/grainlab/engine/__pycache__/interaction.polyhedron_*).
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ def _check_cache():
     import grainlab.engine.interaction as inter
     import grainlab.engine.narrowphase as gjk
 
-    src = Path(gjk.__file__).stat().st_mtime
+    src = max(f.stat().st_mtime for f in Path(gjk.__file__).parent.glob("*.py"))
     stale = [str(f) for f in (Path(inter.__file__).parent / "__pycache__").glob("interaction.polyhedron_*.nb*")
              if f.stat().st_mtime < src]
     if stale:
@@ -157,7 +157,8 @@ def _interaction_with(gjk_path, tmp):
     base = _module(gjk_path)
     src = Path(inter.__file__).read_text()
     src = src.replace("from .law import", "from grainlab.engine.law import")
-    src = src.replace("from .shapes.gjk import core_query, support", f"from {base.__name__} import core_query, support")
+    src = src.replace("from grainlab.engine.narrowphase import core_query, support",
+                      f"from {base.__name__} import core_query, support")
     path = Path(tmp) / f"_interaction_{base.__name__}.py"
     path.write_text(src)
     return _module(str(path))
@@ -231,6 +232,20 @@ def kernel_times(sample, steps, repeat, baseline=None, tmp="/tmp"):
 # -- counts (child process, JIT disabled) --------------------------------------------------------------------
 
 COUNTED = ("support", "_gjk", "_epa", "_face_plane", "_contact_face", "_certified_facet", "_landmark")
+# in the package, EPA's face planes are its module's _plane (the certified path's are not counted)
+RENAMED = {"_face_plane": ("epa", "_plane")}
+
+
+def _places(gjk, n):
+    """(module, global name) of each place the function counted as ``n`` is looked up: the module itself (one
+    file), or every module of the package that imports it."""
+    mods = [gjk] + [m for k, m in sorted(sys.modules.items()) if k.startswith(gjk.__name__ + ".")]
+    if len(mods) == 1:
+        return [(gjk, n)] if hasattr(gjk, n) else []
+    if n in RENAMED:
+        sub, name = RENAMED[n]
+        return [(m, name) for m in mods if m.__name__.endswith("." + sub)]
+    return [(m, n) for m in mods if m is not gjk and hasattr(m, n)]
 
 
 def _counted(gjk, names):
@@ -240,7 +255,7 @@ def _counted(gjk, names):
     counts["climbs_moved"] = 0
     counts["np_empty"] = 0
     for n in names:
-        f = getattr(gjk, n)
+        f = getattr(*_places(gjk, n)[0])
         if n == "support":
             def wrap(*a, _f=f):
                 counts["support"] += 1
@@ -253,7 +268,8 @@ def _counted(gjk, names):
             def wrap(*a, _f=f, _n=n):
                 counts[_n] += 1
                 return _f(*a)
-        setattr(gjk, n, wrap)
+        for m, name in _places(gjk, n):
+            setattr(m, name, wrap)
 
     class _NP:
         def __getattr__(self, k):
@@ -264,22 +280,22 @@ def _counted(gjk, names):
             counts["np_empty"] += 1
             return np.empty(*a, **k)
 
-    gjk.np = _NP()
+    for m, _ in _places(gjk, "np"):
+        m.np = _NP()
     return counts
 
 
 def _child(path, qfile, sel_n, out_file):
     os.environ["NUMBA_DISABLE_JIT"] = "1"
     gjk = _module(path)
-    names = [n for n in COUNTED if hasattr(gjk, n)]
+    names = [n for n in COUNTED if _places(gjk, n)]
     Q = dict(np.load(qfile, allow_pickle=False))
     res = {}
-    orig = {n: getattr(gjk, n) for n in names}
+    orig = {(m, name): getattr(m, name) for n in names + ["np"] for m, name in _places(gjk, n)}
     for cls in ("penetrating", "separated"):
         sel = np.nonzero(Q["cls_" + cls])[0][:sel_n]
-        for n, f in orig.items():
-            setattr(gjk, n, f)
-        gjk.np = np
+        for (m, name), f in orig.items():
+            setattr(m, name, f)
         counts = _counted(gjk, names)
         iters = []
         for k in sel:
@@ -311,7 +327,8 @@ def main(argv=None, quiet=False):
     ap.add_argument("--sample", default="/tmp/poly1000.npz")
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--repeat", type=int, default=30)
-    ap.add_argument("--baseline", default=None, help="path of another gjk.py to time on the same queries")
+    ap.add_argument("--baseline", default=None,
+                    help="path of another (single-file) narrow phase to time on the same queries")
     ap.add_argument("--counts", type=int, default=0, help="queries per class for the counted (no-JIT) run")
     ap.add_argument("--kernel", action="store_true",
                     help="also time interaction.polyhedron_forces and the DEM step (and the baseline's)")

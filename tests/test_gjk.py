@@ -29,7 +29,7 @@ are also checked against brute force), elongated 200-vertex shapes (aspect 4 and
 support ties, collinear / coplanar GJK simplices, the origin on a face of D), support() against the
 brute-force argmax, the iteration caps, bad inputs, and the no-allocation property of the separated path.
 
-The warm certified facet path (gjk module docstring): taken on persisting facet contacts (exact face,
+The warm certified facet path (narrowphase docstring): taken on persisting facet contacts (exact face,
 edge–edge at the crossing point of the edges, i.e. on the diagonal of D's parallelogram facet, and
 vertex–face constructions), its answers against the oracle; a warm normal at a merely local minimum of the
 depth (another facet of D) is rejected by the certificate and the global depth returned; warm starts from
@@ -46,8 +46,8 @@ import pytest
 from numba import njit
 from scipy.spatial.transform import Rotation
 
-from grainlab.engine.narrowphase import BAND, EPA_MAX_ITER, FP_FLOOR, GJK_MAX_ITER, _certified_facet, _contact_face
-                                 _rotation, _support_d, core_query, core_query_capped, support)
+from grainlab.engine.narrowphase import (BAND, EPA_MAX_ITER, GJK_MAX_ITER, _certified_facet, _contact_face, _pair,
+                                         _support_d, core_query, core_query_capped, support)
 from grainlab.shapes.table import ShapeTable, hull
 
 coal = pytest.importorskip("coal")
@@ -625,25 +625,15 @@ def test_separated_queries_allocate_nothing(table):
 def _warm_facet_code(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol):
     """What the certified facet path does with this warm start (set up as core_query does): −1 not tried
     (no overlap along g, or no contact face), 0 nothing usable, 1 certified, 2 not certified (EPA follows)."""
-    a0, a1 = vstart[ki], vstart[ki + 1]
-    b0, b1 = vstart[kj], vstart[kj + 1]
-    RA = _rotation(quat, i)
-    RB = _rotation(quat, j)
-    cx, cy, cz = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
-    floor = FP_FLOOR * (si + sj + max(abs(cx), abs(cy), abs(cz)))
-    tol = max(tol, floor)
+    pair = _pair(vstart, pos, quat, i, si, ki, j, sj, kj, tol)
     gl = np.sqrt(gx * gx + gy * gy + gz * gz)
     gx, gy, gz = gx / gl, gy / gl, gz / gl
-    ia, ib, wx, wy, wz = _support_d(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, -gx, -gy, -gz,
-                                    ha, hb)
-    ok, q0, q1, q2, ka0, ka1, ka2, kb0, kb1, kb2 = _contact_face(verts, nstart, nbr, RA, RB, si, sj, cx, cy, cz,
-                                                                 gx, gy, gz, ia, ib, BAND * (si + sj))
+    ia, ib, wx, wy, wz = _support_d(verts, nstart, nbr, pair, -gx, -gy, -gz, ha, hb)
+    ok, face = _contact_face(verts, nstart, nbr, pair, gx, gy, gz, ia, ib, BAND * (si + sj))
     ov = -(wx * gx + wy * gy + wz * gz)
     if not ok or ov <= 0.0:
         return -1
-    c = _certified_facet(verts, nstart, nbr, a0, a1, b0, b1, RA, RB, si, sj, cx, cy, cz, pos, i, gx, gy, gz, ov, 3,
-                         q0, q1, q2, ka0, ka1, ka2, kb0, kb1, kb2, tol, floor, GJK_MAX_ITER)
-    return c[0]
+    return _certified_facet(verts, nstart, nbr, pair, gx, gy, gz, ov, face, np.int64(0), np.int64(GJK_MAX_ITER)).code
 
 
 def _code(tab, c, g, ha, hb):

@@ -11,7 +11,7 @@ from grainlab.engine.law import wall_stiffness
 from grainlab.shapes.polyhedron import polyhedron
 from grainlab.shapes.table import ShapeTable
 from grainlab.engine.quaternion import rotation_matrices
-from grainlab.engine.state import polyhedra
+from grainlab.engine.state import polyhedra, world_angmom
 
 G = 9.81
 RHO = 2650.0
@@ -69,12 +69,12 @@ def test_torque_free_body_keeps_energy_and_angular_momentum():
     sim = _free_rotor(np.array([0.1, 1.3, -0.8]))
     p = sim.particles
     e0 = measure.kinetic_energy(p)
-    l0 = gl.state.world_angmom(p.quat, p.inertia, p.omega)[0].copy()
+    l0 = world_angmom(p.quat, p.inertia, p.omega)[0].copy()
     worst_e = worst_l = 0.0
     for _ in range(5):
         sim.run(1000)
         e = measure.kinetic_energy(p)
-        lw = gl.state.world_angmom(p.quat, p.inertia, p.omega)[0]
+        lw = world_angmom(p.quat, p.inertia, p.omega)[0]
         worst_e = max(worst_e, abs(e / e0 - 1.0))
         worst_l = max(worst_l, np.linalg.norm(lw - l0) / np.linalg.norm(l0))
     # spec: < 1e-6 per 1000 steps. ω·dt = 2e-3: the splitting's energy error is ~(ω dt)² / 24 ≈ 2e-7

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import grainlab as gl
+from grainlab.engine import measure
 
 
 def _pair(**kw):
@@ -139,6 +140,6 @@ def test_replacing_the_law_rederives_or_rechecks_the_time_step():
 def test_measurement_volumes_are_checked():
     sim = gl.Simulation(_pair())
     with pytest.raises(ValueError, match=r"volume = 0.0: must be"):
-        gl.measure.love_weber_stress(sim, 0.0)
+        measure.love_weber_stress(sim, 0.0)
     with pytest.raises(ValueError, match=r"volume = -1.0: must be"):
-        gl.measure.porosity(sim.particles, -1.0)
+        measure.porosity(sim.particles, -1.0)

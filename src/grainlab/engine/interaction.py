@@ -313,13 +313,13 @@ def _polyhedron_pair(k, i, j, pos, vel, omega, quat, radius, size, shape, verts,
     sj = size[j]
     ki = shape[i]
     kj = shape[j]
-    status, dist, nx, ny, nz, pax, pay, paz, pbx, pby, pbz, ha, hb, iters = core_query(
-        verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, nrm[k, 0], nrm[k, 1], nrm[k, 2],
-        hint[k, 0], hint[k, 1], tol * min(si, sj))
-    failed = status < 0
+    q = core_query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, nrm[k, 0], nrm[k, 1], nrm[k, 2],
+                   hint[k, 0], hint[k, 1], tol * min(si, sj))
+    dist, nx, ny, nz = q.dist, q.nx, q.ny, q.nz
+    failed = q.status < 0
     nrm[k, 0], nrm[k, 1], nrm[k, 2] = nx, ny, nz
     cn[k, 0], cn[k, 1], cn[k, 2] = nx, ny, nz
-    hint[k, 0], hint[k, 1] = ha, hb
+    hint[k, 0], hint[k, 1] = q.ha, q.hb
     ri = si * rounding[ki]
     rj = sj * rounding[kj]
     overlap = ri + rj - dist  # −d_p, Eq. 1
@@ -329,9 +329,9 @@ def _polyhedron_pair(k, i, j, pos, vel, omega, quat, radius, size, shape, verts,
         _open_row(k, fs, mom, f, tj)
         return False, 0.0, failed, zero, zero
     gap[k] = 0.0
-    cx = 0.5 * (pax + pbx + (ri - rj) * nx)
-    cy = 0.5 * (pay + pby + (ri - rj) * ny)
-    cz = 0.5 * (paz + pbz + (ri - rj) * nz)
+    cx = 0.5 * (q.pax + q.pbx + (ri - rj) * nx)
+    cy = 0.5 * (q.pay + q.pby + (ri - rj) * ny)
+    cz = 0.5 * (q.paz + q.pbz + (ri - rj) * nz)
     c[k, 0], c[k, 1], c[k, 2] = cx, cy, cz
     aix, aiy, aiz = cx - pos[i, 0], cy - pos[i, 1], cz - pos[i, 2]
     ajx, ajy, ajz = cx - pos[j, 0], cy - pos[j, 1], cz - pos[j, 2]
