@@ -12,7 +12,7 @@ import pytest
 
 from grainlab.experiments import checkpoint, config
 from grainlab import experiments
-from grainlab.experiments import driver
+from grainlab.experiments import runfolder
 from grainlab.lab.triaxial import Triaxial
 
 SMALL = {"n": 300, "psd": "uniform-1.7", "porosity": 0.45, "p0": 100e3, "seed": 2}  # uniform: fewer compactions
@@ -107,7 +107,7 @@ def test_sigterm_checkpoints_and_stops_then_resumes(sample, reference, tmp_path)
     assert f"grainlab resume {out}" in summary["reason"]
     tx, _, _ = checkpoint.read_latest(out)
     assert len(tx.history) == summary["rows"] == summary["last_checkpoint"]["rows"] >= 5  # saved at the stop
-    with driver._locked(out):  # another process runs there
+    with runfolder.locked(out):  # another process runs there
         r = _cli("resume", str(out))
         assert r.returncode == 2 and "in use by another grainlab process" in r.stderr
     blob = (out / checkpoint.NAME).read_bytes()
@@ -234,7 +234,9 @@ def test_sigterm_during_the_preparation_stops_at_once_and_the_run_can_be_resumed
     while not (tmp_path / "run" / "run.json").exists():
         assert proc.poll() is None and time.time() < deadline
         time.sleep(0.02)
-    time.sleep(0.3)  # inside the first of three compactions (each about 1.5 s)
+    # early in the preparation: in the first of three compactions (each about 1.5 s) or, under load, still in
+    # numba's loading of its compiled kernels, where the handler must not raise (grainlab.experiments.interrupts)
+    time.sleep(0.3)
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM
@@ -245,6 +247,32 @@ def test_sigterm_during_the_preparation_stops_at_once_and_the_run_can_be_resumed
     r = _cli("resume", str(tmp_path / "run"))
     assert r.returncode == 0, r.stderr
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "complete"
+
+
+def test_a_signal_in_other_code_than_grainlabs_stops_the_part_once_grainlab_code_runs_again():
+    """The handler does not raise into code that is not grainlab's (here a callback with a ctypes callback
+    in it, which would drop the exception): the stop comes when grainlab's own code runs again."""
+    import ctypes
+    import os
+
+    from grainlab import ContactLaw, Simulation, box
+    from grainlab.experiments.interrupts import Interrupts
+    from grainlab.lab import packing
+
+    parts, lo, hi = packing.lattice_cloud(np.full(64, 1e-3), rng=np.random.default_rng(0))
+    sim, stops, done = Simulation(parts, box(lo, hi), ContactLaw()), Interrupts(), []
+    before = signal.getsignal(signal.SIGTERM)
+
+    def callback(sim):
+        if not done:
+            os.kill(os.getpid(), signal.SIGTERM)
+            ctypes.CFUNCTYPE(None)(lambda: sum(range(100_000)))()
+            done.append(sim.step_count)
+
+    with stops.catching(), pytest.raises(KeyboardInterrupt):
+        stops.interruptible(sim.run, 100_000, callback, 100)
+    assert done == [100] and stops.name == "SIGTERM" and sim.step_count < 100_000
+    assert signal.getsignal(signal.SIGTERM) == before  # the handlers restored
 
 
 def test_a_porosity_found_unreachable_by_the_preparation_exits_2_and_marks_the_folder_failed(tmp_path, capsys):

@@ -1,6 +1,9 @@
 """Command-line interface: ``grainlab --version``, ``bench``, ``prepare``, ``triaxial``, ``resume``, ``shape``,
 ``import``, ``export``, ``sweep``, ``paper``, ``calibrate``, ``validate``, ``report``.
 
+One table of commands, :data:`COMMANDS` (:mod:`grainlab.cli.table`), gives each command its arguments and
+its handler; the parser is built from it and a command line dispatched through it.
+
 Bad input exits with status 2 and one line naming the option, the value and what is allowed.
 """
 
@@ -8,10 +11,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 
 from grainlab import __version__
+from grainlab.cli import shape
+from grainlab.cli.table import Command, add_commands, handler
 from grainlab.engine.simulation import SimulationError
 
 
@@ -36,6 +40,18 @@ def _positive_int(name):
     return parse
 
 
+def _positive_float(name):
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a number > 0")
+        return v
+    return parse
+
+
 def _schema_value(param):
     """argparse type for a schema parameter: numbers parsed here, ranges checked by config.resolve."""
     def parse(text):
@@ -53,6 +69,10 @@ def _schema_value(param):
     return parse
 
 
+def _threads_option(p: argparse.ArgumentParser, help: str = "Numba threads (default: all)") -> None:
+    p.add_argument("--threads", type=_positive_int("--threads"), default=None, help=help)
+
+
 def _experiment_options(p: argparse.ArgumentParser, names, threads: bool = True) -> None:
     from grainlab.experiments.config import PRESETS, SCHEMA
 
@@ -66,77 +86,13 @@ def _experiment_options(p: argparse.ArgumentParser, names, threads: bool = True)
                        else "{" + ",".join(prm.choices) + "}",
                        help=f"{prm.help}{unit} (default {prm.default})")
     if threads:
-        p.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
+        _threads_option(p)
 
 
 PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "psd", "shapes", "rounding", "density", "method", "compaction", "porosity", "porosity_measure",
            "p0", "porosity_tol", "stress_tol", "unbalanced_tol", "seed", "damping")
 TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every", "timestep_safety", "wall_friction",
                       "checkpoint_every", "kinetic_limit")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    from grainlab.experiments.config import SCHEMA
-
-    ap = _Parser(prog="grainlab", description="DEM simulation of sand in laboratory tests")
-    ap.add_argument("--version", action="version", version=f"grainlab {__version__}")
-    sub = ap.add_subparsers(dest="command", parser_class=_Parser)
-    b = sub.add_parser("bench", help="time the engine on dense confined sphere packings (one JSON line per N)")
-    b.add_argument("--n", type=_positive_int("--n"), action="append",
-                   help="number of spheres (repeatable; default 1000, 7500, 30000, 100000)")
-    b.add_argument("--steps", type=_positive_int("--steps"), default=1000, help="timed steps per N (default 1000)")
-    b.add_argument("--threads", type=_positive_int("--threads"), default=None, help="Numba threads (default: all)")
-    b.add_argument("--seed", type=int, default=1, help="packing seed (default 1)")
-    b.add_argument("--shape", default="sphere", choices=("sphere", "polyhedron"),
-                   help="sphere packings, or the Toyoura polyhedra (then also timed against spheres of the same N)")
-    b.add_argument("--export", metavar="DIR", default=None,
-                   help="also write each packing and its law for the peer codes (benchmarks/peers/)")
-    pr = sub.add_parser("prepare", help="prepare a sample by isotropic compaction to a target porosity at p0")
-    _experiment_options(pr, PREPARE)
-    pr.add_argument("--out", required=True, metavar="FILE.npz", help="sample file to write")
-    tr = sub.add_parser("triaxial", help="run a drained or undrained triaxial test into a result folder")
-    _experiment_options(tr, TRIAXIAL)
-    tr.add_argument("--sample", metavar="FILE.npz", default=None, help="sample written by grainlab prepare")
-    tr.add_argument("--out", required=True, metavar="DIR", help="result folder (history.csv, summary.json)")
-    tr.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out folder")
-    tr.add_argument("--lab", metavar="FILE.csv", default=None,
-                    help="laboratory curves (axial_strain, q_kPa, volumetric_strain, ...) to overlay and compare")
-    rs = sub.add_parser("resume", help="continue an interrupted or killed triaxial run from its last checkpoint")
-    rs.add_argument("run", metavar="RUN_DIR", help="result folder of the run")
-    rs.add_argument("--threads", type=_positive_int("--threads"), default=None,
-                    help="Numba threads (default: those of the run; results do not depend on it)")
-    rs.add_argument("--checkpoint-every", dest="checkpoint_every", type=_schema_value(SCHEMA["checkpoint_every"]),
-                    default=None, metavar="FLOAT", help="wall-clock seconds between checkpoints [s] (default: the run's)")
-    from grainlab.io.formats import FORMATS, UNITS
-
-    im = sub.add_parser("import", help="turn a packing from another code (spheres; polyhedra: --format polyhedra) into a "
-                        "grainlab sample")
-    im.add_argument("file", metavar="FILE", help="the packing file")
-    im.add_argument("--format", required=True, choices=FORMATS, help="the file's format")
-    im.add_argument("--out", required=True, metavar="FILE.npz", help="sample file to write")
-    im.add_argument("--units", default="m", choices=tuple(UNITS), help="length unit of the file (default m)")
-    im.add_argument("--axis", default="z", choices=("x", "y", "z"),
-                    help="axial direction in the file, made grainlab's z (default z; YADE scripts often load along y)")
-    im.add_argument("--box", default=None, metavar="XLO,YLO,ZLO,XHI,YHI,ZHI",
-                    help="the box walls, in the file's units and axes (default: the file's box if it has one, "
-                         "else the bounding box of the spheres)")
-    im.add_argument("--density", type=float, default=2650.0, help="grain density [kg/m3] where the file has none "
-                    "(default 2650)")
-    im.add_argument("--overlap-tol", dest="overlap_tol", type=float, default=0.05,
-                    help="largest accepted overlap, sphere-sphere or sphere-wall, as a fraction of the smaller "
-                         "radius (default 0.05)")
-    ex = sub.add_parser("export", help="write a sample file or the state of a run folder in another code's format")
-    ex.add_argument("source", metavar="SAMPLE.npz|RUN_DIR", help="a sample file or a run folder (its last checkpoint)")
-    ex.add_argument("--format", required=True, choices=FORMATS, help="the format to write")
-    ex.add_argument("--out", required=True, metavar="FILE", help="file to write")
-    ex.add_argument("--units", default="m", choices=tuple(UNITS), help="length unit of the file (default m)")
-    ex.add_argument("--axis", default="z", choices=("x", "y", "z"), help="axial direction in the file (default z)")
-    from grainlab.cli import shape as shape_commands
-
-    shape_commands.add_parser(sub)
-    _study_parsers(sub)
-    ap.commands = sub.choices
-    return ap
 
 
 def _cluster_options(p: argparse.ArgumentParser) -> None:
@@ -150,84 +106,9 @@ def _cluster_options(p: argparse.ArgumentParser) -> None:
                    help="seconds to reach --scheduler before giving up (default 10)")
 
 
-def _positive_float(name):
-    def parse(text):
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a number > 0")
-        return v
-    return parse
-
-
-def _study_parsers(sub) -> None:
-    sw = sub.add_parser("sweep", help="run a grid or list of triaxial runs (a TOML spec) on Dask distributed")
-    sw.add_argument("spec", metavar="SPEC.toml", help="the sweep: [base], [grid], [[runs]], seeds (docs/studies.md)")
-    sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (runs/, table.csv, table.parquet)")
-    sw.add_argument("--retry-failed", dest="retry_failed", action="store_true",
-                    help="run again the runs that failed (default: keep their failure)")
-    _cluster_options(sw)
-    pa = sub.add_parser("paper", help="rerun figures of the paper (fig6 ... fig22, all) into a folder, or list them")
-    pa.add_argument("figure", nargs="+", metavar="FIG", help="figure names (grainlab paper list); all, spheres or "
-                    "polyhedra (the figures of a model); or list")
-    pa.add_argument("--out", default=None, metavar="DIR", help="folder of the figures and their runs (runs/ is shared)")
-    pa.add_argument("--quick", action="store_true", help="small samples to 1 %% strain (minutes, for tests and demos)")
-    pa.add_argument("--lab", metavar="LAB.csv", default=None,
-                    help="lab curves of the calibration test to overlay on fig8 and fig17 (axial_strain, q_kPa, ...)")
-    _cluster_options(pa)
-    ca = sub.add_parser("calibrate", help="fit contact parameters to one drained lab test (differential evolution, "
-                        "trials run as a sweep)")
-    ca.add_argument("--lab", required=True, metavar="LAB.csv", help="the lab test: axial_strain, q_kPa, volumetric_strain")
-    ca.add_argument("--params", required=True, metavar="P,P", help="contact parameters to fit: emod, kn_ks, mu, mu_r")
-    ca.add_argument("--bounds", required=True, metavar="LO:HI,LO:HI", help="one range per parameter, e.g. 0.3:0.9,0:0.6")
-    ca.add_argument("--weights", default="q=1,ev=1", metavar="q=W,ev=W",
-                    help="weights of the q and εv misfits (default q=1,ev=1)")
-    ca.add_argument("--maxiter", type=_positive_int("--maxiter"), default=10, help="generations (default 10)")
-    ca.add_argument("--popsize", type=_positive_int("--popsize"), default=5,
-                    help="trials per generation per parameter (default 5; at least 5 trials a generation)")
-    ca.add_argument("--optimiser-seed", dest="optimiser_seed", type=int, default=1, help="seed of the optimiser")
-    ca.add_argument("--out", required=True, metavar="DIR", help="calibration folder")
-    _experiment_options(ca, TRIAXIAL, threads=False)
-    _cluster_options(ca)
-    va = sub.add_parser("validate", help="run a parameter set on lab tests (a sweep spec whose runs name their lab "
-                        "files) and report each error")
-    va.add_argument("spec", metavar="SPEC.toml", help="the tests: [base] and [[runs]] with lab = \"FILE.csv\"")
-    va.add_argument("--set", dest="contact_set", metavar="PARAMS.toml", default=None,
-                    help="contact parameters to use (e.g. a calibration's best.toml)")
-    va.add_argument("--out", required=True, metavar="DIR", help="validation folder")
-    _cluster_options(va)
-    rp = sub.add_parser("report", help="write one self-contained HTML page of a run, sweep or paper folder")
-    rp.add_argument("folder", metavar="RUN_OR_SWEEP_DIR", help="a result folder, a sweep folder or a paper folder")
-    rp.add_argument("--out", default=None, metavar="FILE.html", help="page to write (default FOLDER/report.html)")
-
-
-def _parse_box(text):
-    if text is None:
-        return None
-    parts = text.split(",")
-    try:
-        v = [float(x) for x in parts]
-    except ValueError:
-        v = []
-    if len(v) != 6 or not all(map(math.isfinite, v)):
-        raise ValueError(f"--box = {text!r}: must be six numbers xlo,ylo,zlo,xhi,yhi,zhi")
-    return v[:3], v[3:]
-
-
-def _exchange(args) -> int:
-    import json
-
-    from grainlab import experiments
-
-    if args.command == "import":
-        meta = experiments.import_packing(args.file, args.format, args.out, args.units, args.axis,
-                                          _parse_box(args.box), args.density, args.overlap_tol)
-        print(json.dumps({"sample": args.out, "n": meta["n"], **meta["imported"]}))
-    else:
-        print(json.dumps(experiments.export_packing(args.source, args.format, args.out, args.units, args.axis)))
-    return 0
+def _cluster(args) -> dict:
+    return {"scheduler": args.scheduler, "workers": args.workers, "threads_per_run": args.threads_per_run,
+            "timeout": args.timeout}
 
 
 def _set_threads(threads) -> None:
@@ -237,6 +118,13 @@ def _set_threads(threads) -> None:
         if threads > numba.config.NUMBA_NUM_THREADS:
             raise ValueError(f"--threads = {threads}: must be in [1, {numba.config.NUMBA_NUM_THREADS}]")
         numba.set_num_threads(threads)
+
+
+def _resolved(args, names) -> dict:
+    """The parameters of an experiment command: defaults, --preset, --config, the options ``names``, checked."""
+    from grainlab.experiments import config
+
+    return config.resolve(args.preset, args.config, {k: getattr(args, k) for k in names})
 
 
 def _exit_status(summary: dict) -> int:
@@ -266,6 +154,70 @@ def _report(out, summary: dict) -> int:
     return _exit_status(summary)
 
 
+# -- the commands: arguments, then handler -------------------------------------------------------------
+def _bench_options(b: argparse.ArgumentParser) -> None:
+    b.add_argument("--n", type=_positive_int("--n"), action="append",
+                   help="number of spheres (repeatable; default 1000, 7500, 30000, 100000)")
+    b.add_argument("--steps", type=_positive_int("--steps"), default=1000, help="timed steps per N (default 1000)")
+    _threads_option(b)
+    b.add_argument("--seed", type=int, default=1, help="packing seed (default 1)")
+    b.add_argument("--shape", default="sphere", choices=("sphere", "polyhedron"),
+                   help="sphere packings, or the Toyoura polyhedra (then also timed against spheres of the same N)")
+    b.add_argument("--export", metavar="DIR", default=None,
+                   help="also write each packing and its law for the peer codes (benchmarks/peers/)")
+
+
+def _bench(args) -> int:
+    from grainlab.studies import bench
+
+    _set_threads(args.threads)
+    bench.main(args.n or bench.SIZES, args.steps, args.threads, args.seed, args.export, args.shape)
+    return 0
+
+
+def _prepare_options(pr: argparse.ArgumentParser) -> None:
+    _experiment_options(pr, PREPARE)
+    pr.add_argument("--out", required=True, metavar="FILE.npz", help="sample file to write")
+
+
+def _prepare(args) -> int:
+    import json
+
+    from grainlab import experiments
+
+    _set_threads(args.threads)
+    meta = experiments.save_prepared(_resolved(args, PREPARE), args.out)
+    print(json.dumps({"sample": args.out, **meta["state"], "mu_compaction": meta["mu_compaction"]}))
+    return 0
+
+
+def _triaxial_options(tr: argparse.ArgumentParser) -> None:
+    _experiment_options(tr, TRIAXIAL)
+    tr.add_argument("--sample", metavar="FILE.npz", default=None, help="sample written by grainlab prepare")
+    tr.add_argument("--out", required=True, metavar="DIR", help="result folder (history.csv, summary.json)")
+    tr.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out folder")
+    tr.add_argument("--lab", metavar="FILE.csv", default=None,
+                    help="laboratory curves (axial_strain, q_kPa, volumetric_strain, ...) to overlay and compare")
+
+
+def _triaxial(args) -> int:
+    from grainlab import experiments
+
+    _set_threads(args.threads)
+    summary = experiments.run_triaxial(_resolved(args, TRIAXIAL), args.out, sample=args.sample,
+                                       overwrite=args.overwrite, lab=args.lab)
+    return _report(args.out, summary)
+
+
+def _resume_options(rs: argparse.ArgumentParser) -> None:
+    from grainlab.experiments.config import SCHEMA
+
+    rs.add_argument("run", metavar="RUN_DIR", help="result folder of the run")
+    _threads_option(rs, "Numba threads (default: those of the run; results do not depend on it)")
+    rs.add_argument("--checkpoint-every", dest="checkpoint_every", type=_schema_value(SCHEMA["checkpoint_every"]),
+                    default=None, metavar="FLOAT", help="wall-clock seconds between checkpoints [s] (default: the run's)")
+
+
 def _resume(args) -> int:
     from pathlib import Path
 
@@ -280,22 +232,76 @@ def _resume(args) -> int:
     return _report(args.run, experiments.resume(args.run, checkpoint_every=args.checkpoint_every))
 
 
-def _experiment(args) -> int:
+def _exchange_options(p: argparse.ArgumentParser, format_help: str, out: str, out_help: str) -> None:
+    """The options import and export share: --format, --out (``out``: its metavar), --units."""
+    from grainlab.io.formats import FORMATS
+    from grainlab.io.packing import UNITS
+
+    p.add_argument("--format", required=True, choices=FORMATS, help=format_help)
+    p.add_argument("--out", required=True, metavar=out, help=out_help)
+    p.add_argument("--units", default="m", choices=tuple(UNITS), help="length unit of the file (default m)")
+
+
+def _import_options(im: argparse.ArgumentParser) -> None:
+    im.add_argument("file", metavar="FILE", help="the packing file")
+    _exchange_options(im, "the file's format", "FILE.npz", "sample file to write")
+    im.add_argument("--axis", default="z", choices=("x", "y", "z"),
+                    help="axial direction in the file, made grainlab's z (default z; YADE scripts often load along y)")
+    im.add_argument("--box", default=None, metavar="XLO,YLO,ZLO,XHI,YHI,ZHI",
+                    help="the box walls, in the file's units and axes (default: the file's box if it has one, "
+                         "else the bounding box of the spheres)")
+    im.add_argument("--density", type=float, default=2650.0, help="grain density [kg/m3] where the file has none "
+                    "(default 2650)")
+    im.add_argument("--overlap-tol", dest="overlap_tol", type=float, default=0.05,
+                    help="largest accepted overlap, sphere-sphere or sphere-wall, as a fraction of the smaller "
+                         "radius (default 0.05)")
+
+
+def _parse_box(text):
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        v = [float(x) for x in parts]
+    except ValueError:
+        v = []
+    if len(v) != 6 or not all(map(math.isfinite, v)):
+        raise ValueError(f"--box = {text!r}: must be six numbers xlo,ylo,zlo,xhi,yhi,zhi")
+    return v[:3], v[3:]
+
+
+def _import(args) -> int:
     import json
 
-
-    from grainlab.experiments import config
     from grainlab import experiments
 
-    _set_threads(args.threads)
-    names = PREPARE if args.command == "prepare" else TRIAXIAL
-    cfg = config.resolve(args.preset, args.config, {k: getattr(args, k) for k in names})
-    if args.command == "prepare":
-        meta = experiments.save_prepared(cfg, args.out)
-        print(json.dumps({"sample": args.out, **meta["state"], "mu_compaction": meta["mu_compaction"]}))
-        return 0
-    summary = experiments.run_triaxial(cfg, args.out, sample=args.sample, overwrite=args.overwrite, lab=args.lab)
-    return _report(args.out, summary)
+    meta = experiments.import_packing(args.file, args.format, args.out, args.units, args.axis,
+                                      _parse_box(args.box), args.density, args.overlap_tol)
+    print(json.dumps({"sample": args.out, "n": meta["n"], **meta["imported"]}))
+    return 0
+
+
+def _export_options(ex: argparse.ArgumentParser) -> None:
+    ex.add_argument("source", metavar="SAMPLE.npz|RUN_DIR", help="a sample file or a run folder (its last checkpoint)")
+    _exchange_options(ex, "the format to write", "FILE", "file to write")
+    ex.add_argument("--axis", default="z", choices=("x", "y", "z"), help="axial direction in the file (default z)")
+
+
+def _export(args) -> int:
+    import json
+
+    from grainlab import experiments
+
+    print(json.dumps(experiments.export_packing(args.source, args.format, args.out, args.units, args.axis)))
+    return 0
+
+
+def _sweep_options(sw: argparse.ArgumentParser) -> None:
+    sw.add_argument("spec", metavar="SPEC.toml", help="the sweep: [base], [grid], [[runs]], seeds (docs/studies.md)")
+    sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (runs/, table.csv, table.parquet)")
+    sw.add_argument("--retry-failed", dest="retry_failed", action="store_true",
+                    help="run again the runs that failed (default: keep their failure)")
+    _cluster_options(sw)
 
 
 def _sweep(args) -> int:
@@ -309,9 +315,14 @@ def _sweep(args) -> int:
     return 0 if counts["complete"] == len(rows) else 1
 
 
-def _cluster(args) -> dict:
-    return {"scheduler": args.scheduler, "workers": args.workers, "threads_per_run": args.threads_per_run,
-            "timeout": args.timeout}
+def _paper_options(pa: argparse.ArgumentParser) -> None:
+    pa.add_argument("figure", nargs="+", metavar="FIG", help="figure names (grainlab paper list); all, spheres or "
+                    "polyhedra (the figures of a model); or list")
+    pa.add_argument("--out", default=None, metavar="DIR", help="folder of the figures and their runs (runs/ is shared)")
+    pa.add_argument("--quick", action="store_true", help="small samples to 1 %% strain (minutes, for tests and demos)")
+    pa.add_argument("--lab", metavar="LAB.csv", default=None,
+                    help="lab curves of the calibration test to overlay on fig8 and fig17 (axial_strain, q_kPa, ...)")
+    _cluster_options(pa)
 
 
 def _paper(args) -> int:
@@ -333,23 +344,31 @@ def _paper(args) -> int:
     return 0 if all(f["failed_runs"] == 0 for f in figures.values()) else 1
 
 
-def _calibration(args) -> int:
+def _calibrate_options(ca: argparse.ArgumentParser) -> None:
+    ca.add_argument("--lab", required=True, metavar="LAB.csv", help="the lab test: axial_strain, q_kPa, volumetric_strain")
+    ca.add_argument("--params", required=True, metavar="P,P", help="contact parameters to fit: emod, kn_ks, mu, mu_r")
+    ca.add_argument("--bounds", required=True, metavar="LO:HI,LO:HI", help="one range per parameter, e.g. 0.3:0.9,0:0.6")
+    ca.add_argument("--weights", default="q=1,ev=1", metavar="q=W,ev=W",
+                    help="weights of the q and εv misfits (default q=1,ev=1)")
+    ca.add_argument("--maxiter", type=_positive_int("--maxiter"), default=10, help="generations (default 10)")
+    ca.add_argument("--popsize", type=_positive_int("--popsize"), default=5,
+                    help="trials per generation per parameter (default 5; at least 5 trials a generation)")
+    ca.add_argument("--optimiser-seed", dest="optimiser_seed", type=int, default=1, help="seed of the optimiser")
+    ca.add_argument("--out", required=True, metavar="DIR", help="calibration folder")
+    _experiment_options(ca, TRIAXIAL, threads=False)
+    _cluster_options(ca)
+
+
+def _calibrate(args) -> int:
     import json
 
     from grainlab.studies import calibration
     from grainlab.experiments import config
 
-    if args.command == "validate":
-        contact = calibration.read_set(args.contact_set) if args.contact_set else None
-        info = calibration.validate(args.spec, args.out, contact, **_cluster(args))
-        for t in info["tests"]:
-            print(json.dumps({k: t.get(k) for k in ("test", "status", "rms_q_kPa", "rms_volumetric_strain",
-                                                    "peak_q_error_kPa", "error")}, ensure_ascii=False))
-        return 0 if info["failed"] == 0 else 1
     params = calibration.parse_params(args.params)
     bounds = calibration.parse_bounds(args.bounds, params)
     weights = calibration.parse_weights(args.weights)
-    base = config.resolve(args.preset, args.config, {k: getattr(args, k) for k in TRIAXIAL})
+    base = _resolved(args, TRIAXIAL)
     if args.axial_strain is None and "axial_strain" not in (config.read_toml(args.config) if args.config else {}):
         base.pop("axial_strain")  # to the lab's largest strain
     info = calibration.calibrate(args.lab, params, bounds, args.out, base=base, weights=weights,
@@ -358,6 +377,76 @@ def _calibration(args) -> int:
     print(json.dumps({"out": args.out, "best": info["best"], "objective": info["best_objective"],
                       "trials": info["trials"], "failed_trials": info["failed_trials"]}))
     return 0
+
+
+def _validate_options(va: argparse.ArgumentParser) -> None:
+    va.add_argument("spec", metavar="SPEC.toml", help="the tests: [base] and [[runs]] with lab = \"FILE.csv\"")
+    va.add_argument("--set", dest="contact_set", metavar="PARAMS.toml", default=None,
+                    help="contact parameters to use (e.g. a calibration's best.toml)")
+    va.add_argument("--out", required=True, metavar="DIR", help="validation folder")
+    _cluster_options(va)
+
+
+def _validate(args) -> int:
+    import json
+
+    from grainlab.studies import calibration
+
+    contact = calibration.read_set(args.contact_set) if args.contact_set else None
+    info = calibration.validate(args.spec, args.out, contact, **_cluster(args))
+    for t in info["tests"]:
+        print(json.dumps({k: t.get(k) for k in ("test", "status", "rms_q_kPa", "rms_volumetric_strain",
+                                                "peak_q_error_kPa", "error")}, ensure_ascii=False))
+    return 0 if info["failed"] == 0 else 1
+
+
+def _report_options(rp: argparse.ArgumentParser) -> None:
+    rp.add_argument("folder", metavar="RUN_OR_SWEEP_DIR", help="a result folder, a sweep folder or a paper folder")
+    rp.add_argument("--out", default=None, metavar="FILE.html", help="page to write (default FOLDER/report.html)")
+
+
+def _html_report(args) -> int:
+    import json
+
+    from grainlab.studies import htmlreport
+
+    print(json.dumps({"report": str(htmlreport.write_report(args.folder, args.out))}))
+    return 0
+
+
+COMMANDS = {  # grainlab NAME: what it does, its arguments, its handler (in the order of grainlab --help)
+    "bench": Command("time the engine on dense confined sphere packings (one JSON line per N)", _bench_options,
+                     _bench),
+    "prepare": Command("prepare a sample by isotropic compaction to a target porosity at p0", _prepare_options,
+                       _prepare),
+    "triaxial": Command("run a drained or undrained triaxial test into a result folder", _triaxial_options,
+                        _triaxial),
+    "resume": Command("continue an interrupted or killed triaxial run from its last checkpoint", _resume_options,
+                      _resume),
+    "import": Command("turn a packing from another code (spheres; polyhedra: --format polyhedra) into a grainlab "
+                      "sample", _import_options, _import),
+    "export": Command("write a sample file or the state of a run folder in another code's format", _export_options,
+                      _export),
+    "shape": shape.COMMAND,  # a family: from-outline, show, list (grainlab.cli.shape)
+    "sweep": Command("run a grid or list of triaxial runs (a TOML spec) on Dask distributed", _sweep_options, _sweep),
+    "paper": Command("rerun figures of the paper (fig6 ... fig22, all) into a folder, or list them", _paper_options,
+                     _paper),
+    "calibrate": Command("fit contact parameters to one drained lab test (differential evolution, trials run as a "
+                         "sweep)", _calibrate_options, _calibrate),
+    "validate": Command("run a parameter set on lab tests (a sweep spec whose runs name their lab files) and report "
+                        "each error", _validate_options, _validate),
+    "report": Command("write one self-contained HTML page of a run, sweep or paper folder", _report_options,
+                      _html_report),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="grainlab", description="DEM simulation of sand in laboratory tests")
+    ap.add_argument("--version", action="version", version=f"grainlab {__version__}")
+    sub = ap.add_subparsers(dest="command", parser_class=_Parser)
+    add_commands(sub, COMMANDS)
+    ap.commands = sub.choices
+    return ap
 
 
 def _unknown_arguments(ap, args, extra) -> None:
@@ -383,33 +472,7 @@ def main(argv=None) -> int:
         ap.print_help()
         return 0
     try:
-        if args.command == "bench":
-            from grainlab.studies import bench
-
-            _set_threads(args.threads)
-            bench.main(args.n or bench.SIZES, args.steps, args.threads, args.seed, args.export, args.shape)
-        elif args.command in ("prepare", "triaxial"):
-            return _experiment(args)
-        elif args.command == "resume":
-            return _resume(args)
-        elif args.command in ("import", "export"):
-            return _exchange(args)
-        elif args.command == "sweep":
-            return _sweep(args)
-        elif args.command == "paper":
-            return _paper(args)
-        elif args.command in ("calibrate", "validate"):
-            return _calibration(args)
-        elif args.command == "report":
-            import json
-
-            from grainlab.studies import htmlreport
-
-            print(json.dumps({"report": str(htmlreport.write_report(args.folder, args.out))}))
-        elif args.command == "shape":
-            from grainlab.cli import shape as shape_commands
-
-            return shape_commands.run(args)
+        return handler(args)(args)
     except ValueError as e:
         sys.stderr.write(f"grainlab: error: {e}\n")
         return 2
@@ -423,20 +486,14 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("grainlab: interrupted\n")
         return 130
-    return 0
 
 
 def entry() -> None:
-    """The console command: :func:`main`, then exit with its status. A run stopped by a signal exits at
-    once with 128 + N, skipping the interpreter's finalisation: after a caught SIGTERM, under load, that
-    finalisation ended the process by SIGINT instead (exit −2) about once in two tries here; the cause was
-    not found, and everything the run writes is closed (and atomic) by then."""
-    code = main()
-    if code >= 128:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-    sys.exit(code)
+    """The console command: :func:`main`, then exit with its status. (A run stopped by a signal used to
+    leave here with ``os._exit``: the process died by SIGINT (−2) instead, under load, after a
+    KeyboardInterrupt that the signal handler had raised inside numba's code; the handler no longer
+    raises there, see :mod:`grainlab.experiments.interrupts`.)"""
+    sys.exit(main())
 
 
 if __name__ == "__main__":

@@ -27,6 +27,8 @@ import math
 import sys
 from pathlib import Path
 
+from grainlab.cli.table import Command
+
 MAX_VERTICES = 5000
 
 
@@ -46,13 +48,9 @@ def _number(option, low, high, low_open=True, high_open=True, integer=False):
     return parse
 
 
-def add_parser(sub) -> None:
-    """Register ``grainlab shape`` and its subcommands on the CLI's subparsers ``sub``."""
+def _from_outline_options(fo) -> None:
     from grainlab.shapes.outline import IMAGE_SUFFIXES
 
-    sp = sub.add_parser("shape", help="grain shapes: from a 2D outline, pictures, the built-in Toyoura shapes")
-    ss = sp.add_subparsers(dest="shape_command", metavar="{from-outline,show,list}", required=True)
-    fo = ss.add_parser("from-outline", help="make a rounded convex polyhedron from a 2D grain outline (Section 2.3)")
     kinds = ", ".join(s[1:] for s in IMAGE_SUFFIXES)
     fo.add_argument("input", metavar="INPUT", help=f"polygon CSV (columns x, y) or image of one grain ({kinds})")
     fo.add_argument("--out", required=True, metavar="SHAPE.json", help="shape file to write")
@@ -70,13 +68,14 @@ def add_parser(sub) -> None:
     fo.add_argument("--picture", metavar="PNG", default=None, help="picture to write (default: SHAPE.png)")
     fo.add_argument("--threshold", type=float, default=None,
                     help="grey level separating grain and background in an image (default: Otsu's)")
-    sh = ss.add_parser("show", help="draw a shape at the relative roundings of Fig. 9 (0.0001, 0.01, 0.5)")
+
+
+def _show_options(sh) -> None:
     sh.add_argument("shape", metavar="FILE_OR_BUILTIN",
                     help="a shape file or a built-in name (see grainlab shape list)")
     sh.add_argument("--out", required=True, metavar="PNG", help="picture to write")
     sh.add_argument("--roundings", default="0.0001,0.01,0.5", metavar="R1,R2,...",
                     help="relative roundings, one panel each (default 0.0001,0.01,0.5)")
-    ss.add_parser("list", help="the built-in Toyoura shapes (Groups 1 and 2, Table 1) and their descriptors")
 
 
 def _folder_of(option, path) -> Path:
@@ -182,6 +181,11 @@ def _list(args) -> int:
     return 0
 
 
-def run(args) -> int:
-    """Run ``grainlab shape <command>``; ValueError for bad input (the CLI makes it exit status 2)."""
-    return {"from-outline": _from_outline, "show": _show, "list": _list}[args.shape_command](args)
+# ``grainlab shape``, registered in the CLI's table of commands (grainlab.cli.commands); the handlers raise
+# ValueError for bad input (the CLI makes it exit status 2)
+COMMAND = Command("grain shapes: from a 2D outline, pictures, the built-in Toyoura shapes", sub={
+    "from-outline": Command("make a rounded convex polyhedron from a 2D grain outline (Section 2.3)",
+                            _from_outline_options, _from_outline),
+    "show": Command("draw a shape at the relative roundings of Fig. 9 (0.0001, 0.01, 0.5)", _show_options, _show),
+    "list": Command("the built-in Toyoura shapes (Groups 1 and 2, Table 1) and their descriptors", run=_list),
+})

@@ -14,6 +14,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from grainlab.lab.packing import COMPACTIONS
+from grainlab.lab.preparation import POROSITY, POROSITY_MEASURES
 from grainlab.lab.triaxial import PATHS
 
 
@@ -84,13 +86,12 @@ SCHEMA = {p.name: p for p in (
     Param("density", float, "kg/m3", 0.0, None, 2650.0, "grain density", lo_open=True),
     Param("method", str, "", None, None, "isotropic", "preparation method (Section 2.4)",
           choices=("isotropic", "deposition")),
-    Param("porosity", float, "", 0.0, 1.0, 0.400, "target porosity after preparation (n_b, Eq. 14, or n_c: "
-          "porosity_measure)", lo_open=True,
-          hi_open=True),
+    Param("porosity", float, "", default=0.400, help="target porosity after preparation (n_b, Eq. 14, or n_c: "
+          "porosity_measure)", **POROSITY),
     Param("compaction", str, "", None, None, "growth", "how method 1 compacts the cloud: growth (radii grow in "
-          "place) or walls (the six walls move in at their maximum velocity, Section 2.4)", choices=("growth", "walls")),
+          "place) or walls (the six walls move in at their maximum velocity, Section 2.4)", choices=COMPACTIONS),
     Param("porosity_measure", str, "", None, None, "global", "which porosity the preparation targets: global n_b "
-          "(Eq. 14, the box) or local n_c (Eq. 15, the central measurement sphere)", choices=("global", "local")),
+          "(Eq. 14, the box) or local n_c (Eq. 15, the central measurement sphere)", choices=tuple(POROSITY_MEASURES)),
     Param("p0", float, "Pa", 0.0, None, 400e3, "isotropic consolidation pressure", lo_open=True),
     Param("porosity_tol", float, "", 0.0, 0.05, 0.002, "porosity tolerance of the friction tuning", lo_open=True),
     Param("stress_tol", float, "", 0.0, 0.2, 0.01, "equilibrium: largest relative wall-stress error", lo_open=True),

@@ -24,6 +24,8 @@ from grainlab.validate import check_number
 from grainlab.engine.walls import box
 
 PAPER_BOX = (0.2, 0.2, 0.3)  # m, Section 2.4
+# the range of a target porosity (check_number's bounds), the one rule of it: the experiments' schema takes it too
+POROSITY = {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True}
 
 
 @dataclass
@@ -65,7 +67,7 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
     up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t. ``target_measure`` names
     the porosity that must hit the target (:data:`POROSITY_MEASURES`). ``store`` (a
     :class:`grainlab.experiments.checkpoint.TuningStore`) replays the compactions a previous attempt finished."""
-    porosity = check_number("porosity", porosity, 0.0, 1.0, lo_open=True, hi_open=True)
+    porosity = check_number("porosity", porosity, **POROSITY)
     if target_measure not in POROSITY_MEASURES:
         raise ValueError(f"porosity_measure = {target_measure!r}: must be one of {', '.join(POROSITY_MEASURES)}")
     porosity_of = POROSITY_MEASURES[target_measure]
