@@ -1,3 +1,8 @@
+import os
+import subprocess
+import sys
+import tempfile
+
 import numpy as np
 import pytest
 
@@ -50,3 +55,40 @@ def dask_client():
     yield client
     client.close()
     cluster.close()
+
+
+# The polyhedral time loop takes a minute and a half to compile from an empty cache. The tests that need it
+# (marked ``polyhedra``) run last, and `grainlab compile --shape polyhedron` fills the cache in a second
+# process meanwhile, on the core the sphere tests leave idle much of the time.
+_WARMUP = {}
+
+
+@pytest.hookimpl(trylast=True)  # after -m and -k deselected what they deselect
+def pytest_collection_modifyitems(session, config, items):
+    poly = [item for item in items if item.get_closest_marker("polyhedra")]
+    if not poly or len(poly) == len(items) or os.environ.get("GRAINLAB_TEST_WARMUP") == "0":
+        return
+    items[:] = [item for item in items if not item.get_closest_marker("polyhedra")] + poly
+    log = tempfile.TemporaryFile()
+    _WARMUP["log"] = log
+    # niced: the tests keep the cores they use (two spinning OpenMP threads lose 2.5x to one busy core)
+    _WARMUP["proc"] = subprocess.Popen([sys.executable, "-m", "grainlab", "compile", "--shape", "polyhedron"],
+                                       stdout=log, stderr=subprocess.STDOUT, preexec_fn=lambda: os.nice(19))
+
+
+@pytest.fixture(autouse=True)
+def _polyhedral_kernels(request):
+    """A ``polyhedra`` test waits for the background compile; a failed one is reported with its output."""
+    proc = _WARMUP.get("proc")
+    if proc is not None and request.node.get_closest_marker("polyhedra"):
+        if proc.wait(timeout=900) != 0:
+            _WARMUP["log"].seek(0)
+            pytest.fail("grainlab compile --shape polyhedron failed:\n" + _WARMUP["log"].read().decode()[-4000:])
+    yield
+
+
+def pytest_unconfigure(config):
+    proc = _WARMUP.get("proc")
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.wait()

@@ -25,6 +25,7 @@ def test_version():
     (["bench", "--steps", "x"], "--steps = 'x': must be an integer >= 1"),
     (["bench", "--threads", "999"], "--threads = 999: must be in [1, "),
     (["frobnicate"], "invalid choice: 'frobnicate'"),
+    (["compile", "--shape", "cube"], "argument --shape: invalid choice: 'cube'"),
 ])
 def test_bad_options_exit_2_with_one_line(args, text):
     r = _cli(*args)
@@ -49,6 +50,7 @@ def test_bench_prints_one_json_line_per_n(tmp_path):
     assert list(tmp_path.glob("bench/packing-n300-seed1.npz"))  # cached for the next run
 
 
+@pytest.mark.polyhedra
 def test_bench_polyhedra_prints_the_sphere_keys_and_the_ratio(tmp_path):
     """`grainlab bench --shape polyhedron`: the same JSON keys as the sphere bench, plus the sphere model
     at the same N timed in the same run."""
@@ -62,3 +64,28 @@ def test_bench_polyhedra_prints_the_sphere_keys_and_the_ratio(tmp_path):
     assert row["contacts_mean"] > 60
     assert row["polyhedron_over_sphere"] == pytest.approx(row["seconds_per_step"] / row["sphere_seconds_per_step"])
     assert list(tmp_path.glob("bench/packing-poly-n60-seed1.npz"))
+
+
+def test_compile_refuses_an_unknown_kind():
+    from grainlab.experiments import warmup
+
+    with pytest.raises(ValueError, match="kind = 'cubes': must be one of spheres, polyhedra"):
+        warmup.compile_kernels(("cubes",))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shape", ["sphere", "polyhedron"])
+def test_after_compile_a_run_compiles_nothing(tmp_path, shape):
+    """From an empty cache, `grainlab compile` leaves nothing for a run of another size to compile: Numba
+    reports no cache entry saved during the run (the kernels' signatures are those of real runs)."""
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    r = _cli("compile", "--shape", shape, env=env)
+    assert r.returncode == 0, r.stderr
+    assert list(json.loads(r.stdout)["compile_s"]) == [{"sphere": "spheres", "polyhedron": "polyhedra"}[shape]]
+    run = (["--preset", "paper-spheres", "--n", "300", "--psd", "uniform-1.7", "--porosity", "0.44"] if shape == "sphere"
+           else ["--preset", "paper-polyhedra-set2", "--n", "60", "--porosity", "0.47", "--porosity-tol", "0.05"])
+    r = _cli("triaxial", *run, "--p0", "200e3", "--path", "undrained-extension", "--axial-strain", "-0.001",
+             "--out", str(tmp_path / "run"), env={**env, "NUMBA_DEBUG_CACHE": "1"})
+    assert r.returncode == 0, r.stderr
+    log = r.stdout + r.stderr
+    assert "[cache] data loaded" in log and "[cache] data saved" not in log

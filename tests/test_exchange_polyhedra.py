@@ -17,6 +17,8 @@ from grainlab.engine.quaternion import rotation_matrices
 from grainlab.engine.state import polyhedra
 from grainlab.engine.walls import box
 
+pytestmark = pytest.mark.polyhedra  # run last, once the polyhedral kernels compiled in the background
+
 N = 20
 HI = np.array([8.5e-3, 8.5e-3, 11e-3])
 

@@ -15,6 +15,8 @@ from grainlab.io import results
 from grainlab.lab import preparation
 from grainlab.lab.triaxial import Triaxial
 
+pytestmark = pytest.mark.polyhedra  # run last, once the polyhedral kernels compiled in the background
+
 # small and loose so that the first compaction is accepted (porosity_tol) and the test stays short; radius
 # growth instead of the preset's walls compaction, which takes 1.6 times the steps
 SMALL = {"preset": "paper-polyhedra-set1", "n": 60, "porosity": 0.47, "porosity_tol": 0.05, "p0": 100e3, "seed": 3,

@@ -98,6 +98,7 @@ def test_atomic_writers_leave_no_partial_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["h.csv", "summary.json"]  # no temporary left
 
 
+@pytest.mark.slow  # 30 s; test_experiments' deposition from the CLI checks n and p0 in the default run
 def test_gravity_deposition_hits_the_target_porosity():
     radius = packing.uniform_radii(300, 1e-3, 1.7, np.random.default_rng(4))
     sim, prep = preparation.prepare_deposition(radius, 0.47, 100e3, LAW, seed=1)
@@ -143,13 +144,24 @@ def test_scaled_sample_follows_the_same_motion_in_scaled_lengths_and_times(prepa
 
 def test_tuning_can_target_the_local_porosity_of_the_measurement_sphere():
     """Reading of Section 2.4 where the target porosity is n_c (Eq. 15): the tuning hits n_c, and the box
-    porosity n_b, which includes the looser layers along the walls, comes out higher."""
+    porosity n_b, which includes the looser layers along the walls, comes out higher. Tolerance: the
+    measurement sphere of a 300-grain box holds few grains, and n_c is not monotonic in μ at this size:
+    tries at μ from 0.407 to 0.419 gave n_c from 0.409 to 0.431 (a CI run), so a tolerance of 0.002 tests
+    the luck of the draw; 0.005 is inside that scatter and far below the gap to n_b (0.047 here)."""
     radius = packing.uniform_radii(300, 1e-3, 1.7, np.random.default_rng(0))
-    sim, prep = preparation.prepare_isotropic(radius, 0.42, 100e3, LAW, seed=2, target_measure="local")
-    assert measure.local_porosity(sim) == pytest.approx(0.42, abs=0.002)
+    sim, prep = preparation.prepare_isotropic(radius, 0.42, 100e3, LAW, seed=2, target_measure="local", tol=0.005)
+    assert measure.local_porosity(sim) == pytest.approx(0.42, abs=0.005)
     assert measure.porosity(sim.particles, measure.box_volume(sim.walls)) > 0.43
     with pytest.raises(ValueError, match="porosity_measure = 'box': must be one of global, local"):
         preparation.prepare_isotropic(radius, 0.42, 100e3, LAW, target_measure="box")
+
+
+def test_a_tuning_that_fails_on_noise_says_so():
+    """n(μ) of a small sample is noisy: the largest fall of n as the friction grows is reported, so that the
+    user knows a tolerance below it cannot be met by tuning μ."""
+    assert preparation.noise_fall({0.0: 0.40, 0.5: 0.41, 1.0: 0.42}) == 0.0
+    assert preparation.noise_fall({0.0: 0.40, 0.4: 0.431, 0.45: 0.409, 0.5: 0.425}) == pytest.approx(0.022)
+    assert preparation.noise_fall({1.0: 0.45, 0.0: 0.40}) == 0.0  # taken in the order of the knob, not of the tries
 
 
 def test_compaction_by_the_walls_keeps_the_sizes_and_reaches_p0():

@@ -13,6 +13,8 @@ from grainlab.shapes.table import ShapeTable
 from grainlab.engine.quaternion import rotation_matrices
 from grainlab.engine.state import polyhedra, world_angmom
 
+pytestmark = pytest.mark.polyhedra  # run last, once the polyhedral kernels compiled in the background
+
 G = 9.81
 RHO = 2650.0
 LAW = gl.ContactLaw(emod=300e6, kn_ks=2.0, mu=0.5, mu_r=0.0)

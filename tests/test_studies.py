@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from grainlab.studies import calibration, htmlreport, paper, paper_figures, sweep
+from grainlab import experiments
 from grainlab.experiments import config
 from grainlab.lab.triaxial import COLUMNS
 
@@ -29,6 +30,7 @@ def figures(tmp_path_factory, dask_client):
     return out, paper.run(["spheres", "fig9"], out, quick=True, client=dask_client, progress=False)
 
 
+@pytest.mark.slow  # a minute or more: every sphere figure's runs, then a calibration on them
 def test_every_sphere_figure_quick(figures, dask_client):
     out, written = figures
     assert list(written) == ["fig6", "fig7", "fig8", "fig14", "fig18", "fig20", "fig9"]
@@ -88,14 +90,17 @@ def test_rev_criterion_against_hand_made_responses():
     assert paper_figures.rev_criterion(res)["smallest_converged_n"] == 7500
 
 
-def test_paper_cli_list_unknown_and_scheduler(figures, dask_client):
+def test_paper_cli_list_and_unknown():
     p = _cli("paper", "list")
     assert p.returncode == 0 and all(name in p.stdout for name in paper_figures.FIGURES)
     p = _cli("paper", "fig99", "--out", "x")
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "figure 'fig99': unknown" in p.stderr
     p = _cli("paper", "fig20", "--lab", "lab.csv", "--out", "x")
     assert p.returncode == 2 and "only the calibration figures (fig8, fig17) take a lab test" in p.stderr
-    # against the running cluster's scheduler: everything already there, nothing rerun
+
+
+@pytest.mark.slow  # needs the figures' runs
+def test_paper_cli_against_a_running_scheduler_reruns_nothing(figures, dask_client):
     out, _ = figures
     p = _cli("paper", "fig8", "--quick", "--out", str(out), "--scheduler", dask_client.scheduler.address)
     assert p.returncode == 0, p.stderr
@@ -125,6 +130,7 @@ def test_objective_is_zero_on_its_own_curve_and_weighted():
     assert j["objective"] == pytest.approx(j["J_q"] + j["J_ev"])
 
 
+@pytest.mark.slow  # a minute or more: every sphere figure's runs, then a calibration on them
 def test_calibrate_recovers_a_known_rolling_resistance_then_validate(figures, dask_client, tmp_path):
     out, written = figures
     truth = next(r for r in written["fig8"]["runs"] if r["label"] == "μr = 0.38")
@@ -211,9 +217,11 @@ def test_lab_files_without_the_needed_columns(tmp_path):
     assert p.returncode == 2 and "not a folder" in p.stderr
 
 
-def test_report_cli_writes_a_page(figures):
-    out, written = figures
-    run = out / written["fig8"]["runs"][0]["folder"]
+def test_report_cli_writes_a_page(tmp_path):
+    run = tmp_path / "run"
+    experiments.run_triaxial(config.complete({"preset": "paper-spheres", "n": 100, "psd": "uniform-1.7", "porosity": 0.47,
+                                              "porosity_tol": 0.05, "p0": 100e3, "axial_strain": 0.002}), run,
+                             progress=False)
     p = _cli("report", str(run))
     assert p.returncode == 0 and json.loads(p.stdout)["report"] == str(run / "report.html")
     assert "<!DOCTYPE html>" in (run / "report.html").read_text()

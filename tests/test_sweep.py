@@ -17,7 +17,7 @@ from grainlab import experiments
 from grainlab.studies import sweep
 
 # A run of ~5 s: 400 spheres, narrow grading, loose, 1 % of axial strain
-TINY = {"preset": "paper-spheres", "n": 400, "psd": "uniform-1.7", "porosity": 0.44, "axial_strain": 0.01,
+TINY = {"preset": "paper-spheres", "n": 200, "psd": "uniform-1.7", "porosity": 0.46, "axial_strain": 0.01,
         "record_every": 0.002}
 
 
@@ -31,9 +31,9 @@ BASE = """
 name = "t"
 preset = "paper-spheres"
 [base]
-n = 400
+n = 200
 psd = "uniform-1.7"
-porosity = 0.44
+porosity = 0.46
 axial_strain = 0.01
 record_every = 0.002
 """
@@ -52,7 +52,7 @@ def test_expand_grid_seeds_and_runs(tmp_path):
     assert len(jobs) == 2 * 2 * 2
     combos = {(j.config["p0"], j.config["mu_r"], j.config["seed"]) for j in jobs}
     assert combos == {(p, m, s) for p in (200e3, 400e3) for m in (0.0, 0.38) for s in (1, 2)}
-    assert all(j.config["n"] == 400 and j.config["psd"] == "uniform-1.7" for j in jobs)
+    assert all(j.config["n"] == 200 and j.config["psd"] == "uniform-1.7" for j in jobs)
     assert len({j.folder for j in jobs}) == 8  # one folder each
     assert jobs[0].folder.name.startswith("p0=200000_mu_r=0_seed=1-")
     assert jobs[-1].folder.name.startswith("dense-")

@@ -175,6 +175,21 @@ def _bench(args) -> int:
     return 0
 
 
+def _compile_options(c: argparse.ArgumentParser) -> None:
+    c.add_argument("--shape", default="all", choices=("all", "sphere", "polyhedron"),
+                   help="the kernels of which body kind to compile (default all)")
+
+
+def _compile(args) -> int:
+    import json
+
+    from grainlab.experiments import warmup
+
+    kinds = {"all": warmup.KINDS, "sphere": ("spheres",), "polyhedron": ("polyhedra",)}[args.shape]
+    print(json.dumps({"compile_s": warmup.compile_kernels(kinds)}))
+    return 0
+
+
 def _prepare_options(pr: argparse.ArgumentParser) -> None:
     _experiment_options(pr, PREPARE)
     pr.add_argument("--out", required=True, metavar="FILE.npz", help="sample file to write")
@@ -417,6 +432,8 @@ def _html_report(args) -> int:
 COMMANDS = {  # grainlab NAME: what it does, its arguments, its handler (in the order of grainlab --help)
     "bench": Command("time the engine on dense confined sphere packings (one JSON line per N)", _bench_options,
                      _bench),
+    "compile": Command("compile the kernels of a body kind into Numba's cache ahead of the first run (one JSON "
+                       "line: seconds per kind)", _compile_options, _compile),
     "prepare": Command("prepare a sample by isotropic compaction to a target porosity at p0", _prepare_options,
                        _prepare),
     "triaxial": Command("run a drained or undrained triaxial test into a result folder", _triaxial_options,

@@ -59,6 +59,16 @@ POROSITY_MEASURES = {  # which porosity a preparation targets (issue 9 compares 
 }
 
 
+def noise_fall(n_of_t: dict) -> float:
+    """The largest fall of the porosity between two tries as the friction knob t grows (0 where n(t) is
+    non-decreasing): the sampling noise of the measure, which no tolerance below it can beat."""
+    fall, top = 0.0, -np.inf
+    for t in sorted(n_of_t):
+        top = max(top, n_of_t[t])
+        fall = max(fall, top - n_of_t[t])
+    return fall
+
+
 def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
           max_tries: int, stress_tol: float, unbalanced_tol: float, what: str,
           store=None, target_measure: str = "global") -> tuple[Simulation, Preparation]:
@@ -121,8 +131,13 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
         else:
             hi_mu = mid
     if not done():
+        fall = noise_fall({t: v[1] for t, v in known.items()})
+        why = (f"; n is not monotonic in the friction at this size: it falls by up to {fall:.4f} as the friction "
+               f"grows, more than the tolerance: use more grains or a tolerance of at least {fall:.3f}"
+               if fall > tol else "")
         raise RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} tries: "
-                           f"(μ, μr, n) = {[(round(a, 4), round(b, 4), round(c, 4)) for a, b, c, _ in prep.tries]}")
+                           f"(μ, μr, n) = {[(round(a, 4), round(b, 4), round(c, 4)) for a, b, c, _ in prep.tries]}"
+                           f"{why}")
     best = min(known, key=lambda t: abs(known[t][1] - porosity))
     prep.mu_compaction, prep.mu_r_compaction = _frictions(best, mu_max, mu_r_max)
     sim = known[best][0]
