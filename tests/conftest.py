@@ -72,7 +72,9 @@ def pytest_collection_modifyitems(session, config, items):
     log = tempfile.TemporaryFile()
     _WARMUP["log"] = log
     # niced: the tests keep the cores they use (two spinning OpenMP threads lose 2.5x to one busy core)
-    _WARMUP["proc"] = subprocess.Popen([sys.executable, "-m", "grainlab", "compile", "--shape", "polyhedron"],
+    # no default test deposits polyhedra: the deposition's warm-up (20 s of its 27 s of work) is left out
+    _WARMUP["proc"] = subprocess.Popen([sys.executable, "-m", "grainlab", "compile", "--shape", "polyhedron",
+                                        "--method", "isotropic"],
                                        stdout=log, stderr=subprocess.STDOUT, preexec_fn=lambda: os.nice(19))
 
 

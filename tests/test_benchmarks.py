@@ -62,6 +62,7 @@ def test_tiling_rejects_a_size_that_is_not_a_cube_of_tiles(cache):
         bench.tiled_packing(9001, min_base=1000)
 
 
+@pytest.mark.slow  # 45 s from an empty cache: the profile compiles each kernel as its own entry point, which no run does
 def test_step_profile_reports_every_part(tmp_path, cache):
     out = tmp_path / "profile.json"
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "profile_step.py"), "--n", "1000", "--threads", "1",

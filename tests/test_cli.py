@@ -26,6 +26,7 @@ def test_version():
     (["bench", "--threads", "999"], "--threads = 999: must be in [1, "),
     (["frobnicate"], "invalid choice: 'frobnicate'"),
     (["compile", "--shape", "cube"], "argument --shape: invalid choice: 'cube'"),
+    (["compile", "--method", "pluviation"], "argument --method: invalid choice: 'pluviation'"),
 ])
 def test_bad_options_exit_2_with_one_line(args, text):
     r = _cli(*args)
@@ -71,6 +72,10 @@ def test_compile_refuses_an_unknown_kind():
 
     with pytest.raises(ValueError, match="kind = 'cubes': must be one of spheres, polyhedra"):
         warmup.compile_kernels(("cubes",))
+    with pytest.raises(ValueError, match="method = 'pluviation': must be one of isotropic, deposition"):
+        warmup.compile_kernels(("spheres",), ("pluviation",))
+    with pytest.raises(ValueError, match="method = '': must be one of isotropic, deposition"):
+        warmup.compile_kernels(("spheres",), ())
 
 
 @pytest.mark.slow

@@ -196,7 +196,9 @@ def test_prepare_from_a_user_grading(tmp_path):
     grading = tmp_path / "g.csv"
     grading.write_text("diameter_mm,percent_passing\n0.12,0\n0.16,30\n0.20,100\n")
     out = tmp_path / "s.npz"
-    r = _cli("prepare", "--n", "200", "--porosity", "0.47", "--p0", "100e3", "--psd", str(grading), "--out", str(out))
+    # the grading is what is tested here: a wide tolerance keeps the first compaction (tuning: test_preparation)
+    r = _cli("prepare", "--n", "200", "--porosity", "0.47", "--porosity-tol", "0.05", "--p0", "100e3", "--psd", str(grading),
+             "--out", str(out))
     assert r.returncode == 0, r.stderr
     from grainlab.io import results
 
@@ -209,15 +211,19 @@ def test_prepare_from_a_user_grading(tmp_path):
 
 
 def test_prepare_by_deposition_from_the_cli(tmp_path):
+    """The CLI's way to Section 2.4's deposition: the sample is deposited, within the tolerance asked and at
+    p0. The tolerance is wide so that one or two depositions do (five at ± 0.004, 22 s); the tuning to a
+    tight tolerance is the same code as the compaction's (test_preparation), and the deposition's own is
+    checked at ± 0.002 behind ``slow`` (test_preparation.test_gravity_deposition_hits_the_target_porosity)."""
     out = tmp_path / "dep.npz"
     r = _cli("prepare", "--method", "deposition", "--n", "200", "--psd", "uniform-1.7", "--porosity", "0.48", "--p0", "100e3",
-             "--porosity-tol", "0.004", "--out", str(out))
+             "--porosity-tol", "0.02", "--out", str(out))
     assert r.returncode == 0, r.stderr
     from grainlab.io import results
 
     _, meta = results.load_sample(out)
     assert meta["config"]["method"] == "deposition"
-    assert meta["state"]["porosity"] == pytest.approx(0.48, abs=0.004)
+    assert meta["state"]["porosity"] == pytest.approx(0.48, abs=0.02)
     assert meta["state"]["p_kPa"] == pytest.approx(100.0, rel=0.01)  # consistent after scaling to the box
     r = _cli("prepare", "--method", "pluviation", "--out", str(out))
     assert r.returncode == 2 and "method (command line) = 'pluviation': must be one of isotropic, deposition" in r.stderr

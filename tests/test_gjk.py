@@ -548,6 +548,22 @@ def test_iteration_caps_give_negative_status(table):
         assert abs(np.linalg.norm(r[2:5]) - 1.0) < 1e-9  # a usable (if rough) estimate
 
 
+def test_near_touching_edge_and_face_pairs_converge_without_the_cap(table):
+    """Separated edge–edge and face–face pairs at 1e-12…1e-3 L, cold. Where the closest point of D lies on
+    an edge or a diagonal inside one of its facets, GJK used to drop the new support (its barycentric
+    weight rounded below zero), fail to see it as repeated (it compared with the reduced simplex only) and
+    count the unchanged |v| as progress: the same support came back until the 128-support cap, status −1
+    with a correct answer (18 of 1 000 edge–edge pairs of this kind; grainlab 0.5). Each must now agree
+    with the oracle and converge in at most 32 supports (the most seen in 2 000 such pairs is 14)."""
+    rng = np.random.default_rng(20)
+    for k in range(600):
+        kind = "edge" if k % 3 else "face"
+        c = _feature(table, rng, kind, kind, 10 ** rng.uniform(-12, -3))
+        r = _query(table, c)
+        _check(table, c, r, _oracle(table, c))
+        assert r[13] <= 32, f"{kind} pair {k}: {r[13]} supports"
+
+
 # -- robustness of the inputs; memory ---------------------------------------------------------------------------
 
 def test_bad_hints_and_guesses_are_ignored(table):

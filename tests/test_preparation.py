@@ -98,7 +98,7 @@ def test_atomic_writers_leave_no_partial_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["h.csv", "summary.json"]  # no temporary left
 
 
-@pytest.mark.slow  # 30 s; test_experiments' deposition from the CLI checks n and p0 in the default run
+@pytest.mark.slow  # 30 s; test_experiments' deposition from the CLI checks the CLI's way to it in the default run
 def test_gravity_deposition_hits_the_target_porosity():
     radius = packing.uniform_radii(300, 1e-3, 1.7, np.random.default_rng(4))
     sim, prep = preparation.prepare_deposition(radius, 0.47, 100e3, LAW, seed=1)

@@ -178,6 +178,8 @@ def _bench(args) -> int:
 def _compile_options(c: argparse.ArgumentParser) -> None:
     c.add_argument("--shape", default="all", choices=("all", "sphere", "polyhedron"),
                    help="the kernels of which body kind to compile (default all)")
+    c.add_argument("--method", default="all", choices=("all", "isotropic", "deposition"),
+                   help="the kernels of which preparation to compile besides the loading's (default all)")
 
 
 def _compile(args) -> int:
@@ -186,7 +188,8 @@ def _compile(args) -> int:
     from grainlab.experiments import warmup
 
     kinds = {"all": warmup.KINDS, "sphere": ("spheres",), "polyhedron": ("polyhedra",)}[args.shape]
-    print(json.dumps({"compile_s": warmup.compile_kernels(kinds)}))
+    methods = warmup.METHODS if args.method == "all" else (args.method,)
+    print(json.dumps({"compile_s": warmup.compile_kernels(kinds, methods)}))
     return 0
 
 

@@ -162,6 +162,8 @@ def neighbour_pairs(pos: np.ndarray, radius: np.ndarray, skin: float, expect: fl
     ``expect``: about how many pairs per body (the last list's count; a wrong guess costs time only)."""
     if pos.shape[0] < 2:
         return np.empty(0, np.int32), np.empty(0, np.int32)
+    # one layout for every caller: a column slice or a transposed read would compile each kernel again
+    pos, radius = np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(radius, np.float64)
     lo, cell, dims = grid(pos, radius, skin)
     cid, start, order = _bin(pos, cell, lo, dims)
     parts = numba.get_num_threads()

@@ -21,14 +21,20 @@ TINY = {
 }
 LOADING = {"p0": 100e3, "seed": 1, "inertial_number": 1e-2, "axial_strain": 5e-4, "record_every": 2.5e-4}
 KINDS = tuple(TINY)
+METHODS = ("isotropic", "deposition")  # the preparations (Section 2.4) whose own kernels are compiled
 
 
-def compile_kernels(kinds=KINDS) -> dict:
+def compile_kernels(kinds=KINDS, methods=METHODS) -> dict:
     """Run the tiny tests of each body kind in ``kinds``; returns the wall seconds of each (compile and
-    the short run; a kind already in the cache takes a few seconds)."""
+    the short run; a kind already in the cache takes a few seconds). The loading is compiled on an
+    isotropic sample in any case; ``methods`` without "deposition" leaves out the deposition's own kernels
+    (its random cloud and settling: for polyhedra most of the warm-up's own work, 20 s of 27 s)."""
     unknown = [k for k in kinds if k not in TINY]
     if unknown:
         raise ValueError(f"kind = {unknown[0]!r}: must be one of {', '.join(KINDS)}")
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise ValueError(f"method = {(unknown or [''])[0]!r}: must be one of {', '.join(METHODS)}")
     seconds = {}
     with tempfile.TemporaryDirectory(prefix="grainlab-compile-") as tmp:
         for kind in kinds:
@@ -38,8 +44,8 @@ def compile_kernels(kinds=KINDS) -> dict:
             for path in ("drained-compression", "undrained-compression"):
                 cfg = config.complete({**TINY[kind], **LOADING, "path": path})
                 run_triaxial(cfg, Path(tmp) / f"{kind}-{path}", sample=sample, progress=False)
-            # the other preparation (Section 2.4): gravity deposition from a random cloud
-            save_prepared(config.complete({**TINY[kind], **LOADING, "method": "deposition"}),
-                          Path(tmp) / f"{kind}-deposited.npz")
+            if "deposition" in methods:  # the other preparation (Section 2.4): gravity deposition from a random cloud
+                save_prepared(config.complete({**TINY[kind], **LOADING, "method": "deposition"}),
+                              Path(tmp) / f"{kind}-deposited.npz")
             seconds[kind] = round(time.perf_counter() - t0, 2)
     return seconds

@@ -24,6 +24,7 @@ def _gjk(verts, nstart, nbr, pair, start, hints, max_iter):
     status = -1
     iters = 0
     inside = False
+    la, lb = -1, -1  # the support the last step dropped from its simplex (none yet)
     for it in range(max_iter):
         iters = it + 1
         vv = vx * vx + vy * vy + vz * vz
@@ -39,8 +40,10 @@ def _gjk(verts, nstart, nbr, pair, start, hints, max_iter):
         if gap <= eps:
             status = 0
             break
-        if _repeated(S, ia, ib):
-            status = 0 if gap <= tol else -2  # repeated support point
+        # repeated support point: in the simplex, or the one the last step dropped again (it would be re-added
+        # and dropped until the cap)
+        if _repeated(S, ia, ib) or (ia == la and ib == lb):
+            status = 0 if gap <= tol else -2
             break
         T = _with(S, (wx, wy, wz), ia, ib)
         r = _closest(T.n, T.p0, T.p1, T.p2, T.p3)
@@ -49,11 +52,16 @@ def _gjk(verts, nstart, nbr, pair, start, hints, max_iter):
             inside = True
             status = 0
             break
-        # no progress: |v| grows by more than rounding (a smaller simplex may represent v slightly better,
-        # so equal-within-rounding is progress); keep the previous simplex
-        if r.m == 0 or math.sqrt(r.vx * r.vx + r.vy * r.vy + r.vz * r.vz) > vlen + floor:
+        slot = T.n - 1  # the new point's slot in T
+        kept = r.k0 == slot or r.k1 == slot or r.k2 == slot
+        vnew = math.sqrt(r.vx * r.vx + r.vy * r.vy + r.vz * r.vz)
+        # no progress: |v| grows by more than rounding, or the new point was dropped and |v| did not fall (a
+        # smaller simplex may represent v slightly better, so a kept point at an equal |v| is progress); keep
+        # the previous simplex
+        if r.m == 0 or vnew > vlen + floor or (not kept and vnew >= vlen):
             status = 0 if gap <= tol else -2
             break
+        la, lb = (-1, -1) if kept else (ia, ib)
         S = _keep(T, r)
         l0, l1, l2 = r.l0, r.l1, r.l2
         vx, vy, vz = r.vx, r.vy, r.vz

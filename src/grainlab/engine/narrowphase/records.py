@@ -15,6 +15,9 @@ REL_GAP = 1e-9  # relative part of the convergence gap (normal accuracy when the
 FP_FLOOR = 1e-13  # rounding floor of any length test, times the pair's length scale
 BAND = 1e-3  # warm start: core vertices within this × (s_i + s_j) of their supporting plane form the contact face
 DEGENERATE = 1e-12  # a triangle (tetrahedron) is degenerate when its area (volume) is below this × edge² (edge³)
+# a barycentric weight above −this is zero to rounding (about 50 ulps of 1); the projection it lets stand for
+# the closest point is off the triangle by at most 1e-14 of an edge, which tilts v by < 1e-3 rad for |v| > 1e-11 L
+WEIGHT_ROUNDING = 1e-14
 
 _INF = 1e300
 

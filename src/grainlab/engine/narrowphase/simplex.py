@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from grainlab.engine.narrowphase.records import _INF, DEGENERATE, Closest, Simplex
+from grainlab.engine.narrowphase.records import _INF, DEGENERATE, WEIGHT_ROUNDING, Closest, Simplex
 from grainlab.engine.narrowphase.support import _pick
 
 
@@ -113,8 +113,10 @@ def _tri(a, b, c, ka, kb, kc):
     px, py, pz = s * n[0], s * n[1], s * n[2]  # the origin's projection on the plane
     # barycentric weights of the projection (a → projection, in the plane)
     la, lb, lc = _weights(ab, ac, n, nn, (px - a[0], py - a[1], pz - a[2]))
-    if la >= 0.0 and lb >= 0.0 and lc >= 0.0:
-        return Closest(3, ka, kb, kc, la, lb, lc, px, py, pz)
+    # a weight below zero by rounding only keeps the face: the projection then lies on an edge (the closest
+    # point on a diagonal of a facet of D), and dropping that vertex would make GJK add it back forever
+    if la >= -WEIGHT_ROUNDING and lb >= -WEIGHT_ROUNDING and lc >= -WEIGHT_ROUNDING:
+        return Closest(3, ka, kb, kc, max(la, 0.0), max(lb, 0.0), max(lc, 0.0), px, py, pz)
     # outside: the closest point is on an edge facing the origin's side
     r = Closest(0, -1, -1, -1, 0.0, 0.0, 0.0, _INF, _INF, _INF)
     if lc < 0.0:
