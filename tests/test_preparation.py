@@ -108,6 +108,31 @@ def test_gravity_deposition_hits_the_target_porosity():
     assert len(prep.tries) >= 1
 
 
+def test_the_deposition_cloud_settles_into_a_column_as_slender_as_the_spheres():
+    """Spheres keep grainlab 0.5's cloud exactly (a box 2 × 2 × 6 at a bounding-sphere fraction of 0.25). The
+    Toyoura polyhedra of Set 2 fill about a third of their bounding spheres: in that box their column
+    settled at 0.27 of its width (measured, N = 300: a slab, not a triaxial sample). Their cloud is as
+    wide as a sphere cloud of their own volume, so that the column, at the solid fraction a deposition
+    reaches (0.56–0.6), is 1.2–1.9 times as tall as wide as for spheres (measured, N = 300: 1.37 after p0)."""
+    from grainlab.experiments import config
+    from grainlab.experiments.inputs import grains_of
+
+    radius = packing.uniform_radii(300, 1e-3, 1.7, np.random.default_rng(0))
+    parts, lo, hi, height = preparation._deposition_cloud(radius, 3)
+    old, lo0, hi0 = packing.random_cloud(radius, aspect=(2.0, 2.0, 6.0), solid_fraction=0.25, seed=3)
+    np.testing.assert_array_equal(parts.pos, old.pos)
+    np.testing.assert_array_equal(hi, hi0)
+    assert height == 0.3 * (hi0[2] - lo0[2])
+    grains = grains_of(config.complete({"preset": "paper-polyhedra-set2", "n": 300, "porosity": 0.41, "p0": 200e3}))
+    parts, lo, hi, height = preparation._deposition_cloud(grains, 3)
+    w = hi[0] - lo[0]
+    solid = float(parts.volume().sum())
+    for fraction in (0.56, 0.6):
+        assert 1.2 < solid / (fraction * w**3) < 1.9
+    assert np.all(parts.pos - packing.bounding_radii(grains)[:, None].min() > lo)  # all inside the cloud's box
+    assert height == pytest.approx(0.9 * w, rel=1e-12)
+
+
 def test_loose_targets_use_rolling_friction_during_compaction():
     """Beyond what friction alone gives (n = 0.473 here at μ = 1), μr is raised as well (Section 2.4)."""
     radius = packing.uniform_radii(300, 1e-3, 1.7, np.random.default_rng(0))

@@ -42,6 +42,11 @@ def bounding_radii(grains) -> np.ndarray:
     return grains.bounding() if isinstance(grains, Grains) else grains
 
 
+def volume_radii(grains) -> np.ndarray:
+    """Volume-equivalent radii [n] of a radius array (spheres) or of :class:`Grains`."""
+    return grains.size if isinstance(grains, Grains) else grains
+
+
 def table_of(grains) -> ShapeTable | None:
     return grains.table if isinstance(grains, Grains) else None
 

@@ -39,10 +39,15 @@ class Preparation:
     steps: int = 0
 
 
+SAMPLE_ASPECT = (2.0, 2.0, 3.0)  # the compaction box: 1.5 times as tall as wide (growth keeps it)
+CLOUD_FRACTION = 0.25  # solid fraction of the deposition cloud's bounding spheres
+CLOUD_SLENDERNESS = 3.0  # a cloud of spheres 3 times as tall as wide settles about 1.5 times as tall as wide
+
+
 def _compact(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, by):
     """Method 1 for one pair of frictions: growth (or walls moving in) and six-wall servo to p0."""
     rng = np.random.default_rng(seed)
-    parts, lo, hi = packing.lattice_cloud(radius, aspect=(2.0, 2.0, 3.0), rng=rng)
+    parts, lo, hi = packing.lattice_cloud(radius, aspect=SAMPLE_ASPECT, rng=rng)
     return packing.compact(parts, lo, hi, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r), p0,
                            stress_tol=stress_tol, unbalanced_tol=unbalanced_tol, by=by,
                            shapes=packing.table_of(radius))
@@ -163,23 +168,44 @@ def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: Conta
                  "compaction", store, target_measure)
 
 
-def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio=0.1, max_steps=500_000):
+def _deposition_cloud(radius, seed):
+    """The random cloud of a deposition and the height the enhanced gravity is scaled on. Its width is that of
+    a cloud of spheres of the grains' own volume, :data:`CLOUD_SLENDERNESS` times as tall as wide at
+    :data:`CLOUD_FRACTION`, and its height holds the grains' bounding spheres at that fraction, so that any
+    shape settles into a column about as slender as the spheres' (and the compaction box). For spheres this is
+    the cloud of grainlab 0.5; elongated grains fill a third of their bounding spheres, and in that box their
+    column settled at 0.27 of its width (a slab, not a triaxial sample)."""
+    vs = float((packing.volume_radii(radius) ** 3).sum())
+    vb = float((packing.bounding_radii(radius) ** 3).sum())
+    tall = CLOUD_SLENDERNESS * vb / vs  # the cloud's height over its width (exactly CLOUD_SLENDERNESS for spheres)
+    parts, lo, hi = packing.random_cloud(radius, aspect=(2.0, 2.0, 2.0 * tall), solid_fraction=CLOUD_FRACTION,
+                                         seed=seed)
+    # about the height of the settled column (for spheres; as slender for other shapes)
+    return parts, lo, hi, 0.3 * float(hi[2] - lo[2]) * (CLOUD_SLENDERNESS / tall)
+
+
+def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio=0.1, max_falls=10.0):
     """Method 2 for one pair of frictions: settle a random cloud under enhanced gravity, bring the top wall down
-    onto it, switch gravity off and compress isotropically to p0 with the six walls."""
-    parts, lo, hi = packing.random_cloud(radius, aspect=(2.0, 2.0, 6.0), seed=seed)
+    onto it, switch gravity off and compress isotropically to p0 with the six walls. The settling may take
+    ``max_falls`` times the steps of a fall through the cloud's height (local damping α leaves (1 − α)·g
+    to a falling grain; the settling took 3.5 falls in the tests of docs/polyhedra.md)."""
+    parts, lo, hi, height = _deposition_cloud(radius, seed)
     walls = box(lo, hi, mu=0.0, mu_r=0.0)
     density = float(parts.mass[0] / parts.volume()[0])
-    height = 0.3 * (hi[2] - lo[2])  # about the settled column
     g = weight_ratio * p0 / (density * height)  # enhanced gravity: the column weighs `weight_ratio` × p0
     sim = Simulation(parts, walls, ContactLaw(emod=law.emod, kn_ks=law.kn_ks, mu=mu, mu_r=mu_r),
                      gravity=(0.0, 0.0, -g), shapes=packing.table_of(radius))
     settle_speed = 1e-2 * np.sqrt(g * 2.0 * float(parts.size.mean()))
+    fall = np.sqrt(2.0 * float(hi[2] - lo[2]) / ((1.0 - sim.damping) * g)) / sim.dt
+    max_steps = max(500_000, int(max_falls * fall))
     while sim.step_count < max_steps:
         sim.run(500)
         if np.sqrt((parts.vel**2).sum(axis=1)).mean() < settle_speed:
             break
     else:
-        raise RuntimeError(f"deposition did not settle in {max_steps} steps")
+        raise RuntimeError(f"deposition did not settle in {max_steps} steps ({max_falls:g} falls through the cloud): "
+                           f"mean speed {np.sqrt((parts.vel**2).sum(axis=1)).mean():.3g} m/s, settled below "
+                           f"{settle_speed:.3g} m/s")
     top = walls.index("z+")
     walls.point[top, 2] = float((parts.pos[:, 2] + parts.radius).max())  # top wall onto the grains
     sim.gravity = np.zeros(3)
