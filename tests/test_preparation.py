@@ -129,7 +129,8 @@ def test_the_deposition_cloud_settles_into_a_column_as_slender_as_the_spheres():
     solid = float(parts.volume().sum())
     for fraction in (0.56, 0.6):
         assert 1.2 < solid / (fraction * w**3) < 1.9
-    assert np.all(parts.pos - packing.bounding_radii(grains)[:, None].min() > lo)  # all inside the cloud's box
+    # every bounding sphere inside the cloud's box (parts.radius: the bounding radii, in the cloud's order)
+    assert np.all(parts.pos - parts.radius[:, None] >= lo) and np.all(parts.pos + parts.radius[:, None] <= hi)
     assert height == pytest.approx(0.9 * w, rel=1e-12)
 
 

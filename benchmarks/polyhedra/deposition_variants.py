@@ -13,6 +13,7 @@ import sys, time, json, numpy as np
 from grainlab.experiments import config
 from grainlab.experiments.inputs import grains_of, law_of
 from grainlab.lab import packing
+from grainlab.lab import preparation
 from grainlab.engine.simulation import Simulation
 from grainlab.engine.walls import box
 from grainlab.engine.law import ContactLaw
@@ -29,15 +30,12 @@ if a["col"] is None or a["now"]:
     aspect = (2.0, 2.0, 6.0)
 else:
     # settled column W x W x col*W at the target porosity; the cloud's height follows from its solid fraction
-    br = packing.bounding_radii(radius)
-    vb = float((4/3*np.pi*br**3).sum()) / a["sf"]
-    parts0, _, _ = packing.random_cloud(radius, aspect=(1, 1, 1), solid_fraction=0.05, seed=1)
-    vs = float(parts0.volume().sum())
+    vb = float((4/3*np.pi*packing.bounding_radii(radius)**3).sum()) / a["sf"]
+    vs = float((4/3*np.pi*packing.volume_radii(radius)**3).sum())
     W = (vs / ((1 - a["porosity"]) * a["col"])) ** (1/3)
     aspect = (1.0, 1.0, vb / W**3)
-from grainlab.lab import preparation as PP
 if a["now"]:
-    parts, lo, hi, hset = PP._deposition_cloud(radius, 1)
+    parts, lo, hi, hset = preparation._deposition_cloud(radius, 1)
 else:
     parts, lo, hi = packing.random_cloud(radius, aspect=aspect, solid_fraction=a["sf"], seed=1)
 walls = box(lo, hi, mu=0.0, mu_r=0.0)
