@@ -1,12 +1,17 @@
 """Cost of the warm narrow phase on a real packing: core_query on the touching pairs of a polyhedral sample.
 
-The sample (``--sample``, a grainlab sample file) is loaded and run for ``--steps`` DEM steps; then the
+The sample (``--sample``, a grainlab sample file, or ``bench:N`` for the N-grain packing of ``grainlab bench
+--shape polyhedron``) is loaded and run for ``--steps`` DEM steps; then the
 pairs that the next step's ``interaction.polyhedron_forces`` would query (gap lower bound not positive,
 bounding spheres overlapping) are taken with their cached normals and support hints — exactly the queries of
 that step — and timed in a compiled single-thread loop, per class:
 
 * ``penetrating``: the cores overlap (d_s < 0: the common case with the paper's relative rounding 1e-4);
 * ``separated``: the cores are apart (the rounded bodies may still touch).
+
+Each class is timed with ``core_query_cached`` from the pairs' cached facets (``from_cached_facet``: the
+queries its fast path answered), and ``without_facet`` with ``core_query`` on the same queries (the warm path
+alone), with the largest difference of their depths and normals.
 
 ``--baseline PATH`` times another version of the narrow phase (a single file, e.g. the old gjk.py) on the same
 queries in the same process, and compares the answers. ``--counts N`` re-runs up to N queries per class in
@@ -56,16 +61,29 @@ def _module(path):
     return mod
 
 
-def _loop(core_query):
+def _loop(core_query, cached=None):
+    """A compiled loop of core_query over the queries; with ``cached`` (a core_query_cached), that one from
+    each pair's cached facet (hint columns 2–9)."""
     from numba import njit
+
+    if cached is not None:
+        @njit(cache=False)
+        def query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, h, tol):
+            facet = (h[2], h[3], h[4], h[5], h[6], h[7], h[8], h[9])
+            return cached(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, h[0], h[1], facet,
+                          tol)
+    else:
+        @njit(cache=False)
+        def query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, h, tol):
+            return core_query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, h[0], h[1], tol)
 
     @njit(cache=False)
     def run(verts, vstart, nstart, nbr, pos, quat, size, shape, qi, qj, g, hint, tol, out):
         for k in range(qi.shape[0]):
             i = qi[k]
             j = qj[k]
-            r = core_query(verts, vstart, nstart, nbr, pos, quat, i, size[i], shape[i], j, size[j], shape[j],
-                           g[k, 0], g[k, 1], g[k, 2], hint[k, 0], hint[k, 1], tol * min(size[i], size[j]))
+            r = query(verts, vstart, nstart, nbr, pos, quat, i, size[i], shape[i], j, size[j], shape[j],
+                      g[k, 0], g[k, 1], g[k, 2], hint[k], tol * min(size[i], size[j]))
             out[k, 0] = r[0]
             out[k, 1] = r[1]
             out[k, 2] = r[2]
@@ -90,23 +108,35 @@ def _check_cache():
     import grainlab.engine.narrowphase as gjk
 
     src = max(f.stat().st_mtime for f in Path(gjk.__file__).parent.glob("*.py"))
-    stale = [str(f) for f in (Path(inter.__file__).parent / "__pycache__").glob("interaction.polyhedron_*.nb*")
+    cache = Path(inter.__file__).parent / "__pycache__"
+    stale = [str(f) for pat in ("interaction.polyhedron_*.nb*", "timeloop.*.nb*") for f in cache.glob(pat)
              if f.stat().st_mtime < src]
     if stale:
         raise SystemExit("stale Numba cache (compiled before the last change of gjk.py; the old narrow phase "
                          "would run): delete " + " ".join(stale))
 
 
+def _simulation(sample):
+    """A fresh simulation of ``sample``: a grainlab sample file, or ``bench:N`` for the N-grain polyhedral
+    packing of ``grainlab bench --shape polyhedron`` (built and cached on first use)."""
+    if str(sample).startswith("bench:"):
+        from grainlab.studies.bench import bench_simulation
+
+        return bench_simulation(int(str(sample)[6:]), shape="polyhedron")
+    from grainlab import experiments
+    from grainlab.io import results
+    from grainlab.lab import preparation
+
+    arrays, meta = results.load_sample(sample)
+    return preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+
+
 def packing_queries(sample, steps):
     """The queries of the next DEM step of ``sample`` after ``steps`` steps: a dict of arrays."""
     _check_cache()
-    from grainlab import experiments
-    from grainlab.lab import preparation
-    from grainlab.io import results
     from grainlab.engine.simulation import NARROW_TOL
 
-    arrays, meta = results.load_sample(sample)
-    sim = preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    sim = _simulation(sample)
     sim.run(steps)
     p, c, sh = sim.particles, sim.contacts, sim.shapes
     pi, pj = c.pi.astype(np.int64), c.pj.astype(np.int64)
@@ -130,10 +160,17 @@ def _args(Q, sel=None):
             Q["qi"][s], Q["qj"][s], Q["g"][s], Q["hint"][s], Q["tol"])
 
 
-def time_modules(modules, Q, repeat, sel):
-    """µs per query of each module's core_query on the queries ``sel`` (best of ``repeat`` interleaved
-    passes, CPU time of this thread), and the answers [m, 14]."""
-    runs = [_loop(m.core_query) for m in modules]
+def _loops(modules, Q, without_facet=False):
+    """The compiled query loop of each module: from the cached facets where the module and the hints have them
+    (and, with ``without_facet``, the first module's again without them, appended)."""
+    runs = [_loop(m.core_query, getattr(m, "core_query_cached", None) if Q["hint"].shape[1] >= 10 else None)
+            for m in modules]
+    return runs + ([_loop(modules[0].core_query)] if without_facet else [])
+
+
+def time_modules(runs, Q, repeat, sel):
+    """µs per query of each compiled loop (:func:`_loops`) on the queries ``sel`` (best of ``repeat``
+    interleaved passes, CPU time of this thread), and the answers [m, 14]."""
     m = len(Q["qi"][sel])
     args = _args(Q, sel)
     outs = [np.empty((m, 14)) for _ in runs]
@@ -172,15 +209,11 @@ def kernel_times(sample, steps, repeat, baseline=None, tmp="/tmp"):
     import numba
 
     import grainlab.engine.simulation as simulation
-    from grainlab import experiments
     from grainlab.engine import interaction
-    from grainlab.lab import preparation
-    from grainlab.io import results
     from grainlab.engine.simulation import NARROW_TOL
 
     numba.set_num_threads(1)
-    arrays, meta = results.load_sample(sample)
-    sim = preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    sim = _simulation(sample)
     sim.run(steps)
     p, c, law, sh = sim.particles, sim.contacts, sim.law, sim.shapes
     mods = {"current": interaction}
@@ -219,7 +252,7 @@ def kernel_times(sample, steps, repeat, baseline=None, tmp="/tmp"):
     for k, mod in mods.items():
         simulation.interaction = mod
         try:
-            s2 = preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+            s2 = _simulation(sample)
             s2.run(steps)
             t0 = time.thread_time()
             s2.run(20)
@@ -342,7 +375,7 @@ def main(argv=None, quiet=False):
     Q = packing_queries(args.sample, args.steps)
     m = len(Q["qi"])
     L = np.minimum(Q["size"][Q["qi"]], Q["size"][Q["qj"]])
-    _, (out,) = time_modules([gjk], Q, 1, slice(None))
+    _, (out,) = time_modules(_loops([gjk], Q), Q, 1, slice(None))
     dist = out[:, 1]
     rs = (Q["size"][Q["qi"]] * Q["rounding"][Q["shape"][Q["qi"]]]
           + Q["size"][Q["qj"]] * Q["rounding"][Q["shape"][Q["qj"]]])
@@ -355,13 +388,20 @@ def main(argv=None, quiet=False):
     if args.baseline:
         res["baseline"] = str(args.baseline)
     mods = [gjk] + ([_module(args.baseline)] if args.baseline else [])
+    runs = _loops(mods, Q, without_facet=True)
     for name, mask in cls.items():
         sel = np.nonzero(mask)[0]
-        us, outs = time_modules(mods, Q, args.repeat, sel)
-        o = outs[0]
+        us, outs = time_modules(runs, Q, args.repeat, sel)
+        o, on = outs[0], outs[-1]
         row = {"queries": int(len(sel)), "us_per_query": round(us[0], 3),
                "iters_mean": round(float(o[:, 13].mean()), 3) if len(sel) else None,
-               "failures": int((o[:, 0] < 0).sum())}
+               "from_cached_facet": int((o[:, 13] == 1).sum()), "failures": int((o[:, 0] < 0).sum()),
+               "without_facet_us_per_query": round(us[-1], 3),
+               "without_facet_iters_mean": round(float(on[:, 13].mean()), 3) if len(sel) else None}
+        if len(sel):
+            row["without_facet_max_dist_diff_over_size"] = float(np.max(np.abs(o[:, 1] - on[:, 1]) / L[sel]))
+            cosang = np.clip(np.einsum("ij,ij->i", o[:, 2:5], on[:, 2:5]), -1, 1)
+            row["without_facet_max_normal_angle_diff_rad"] = float(np.max(np.arccos(cosang)))
         if args.baseline and len(sel):
             ob = outs[1]
             row["baseline_us_per_query"] = round(us[1], 3)

@@ -181,3 +181,19 @@ def test_a_tuning_store_replays_finished_compactions_exactly(tmp_path):
     (tmp_path / "t.npz").write_bytes(b"damaged")
     store = checkpoint.TuningStore(tmp_path / "t.npz", key)
     assert "not a readable grainlab checkpoint" in store.damaged and not store.tries  # redone from the seed
+
+
+def test_a_checkpoint_of_before_the_facet_cache_gets_empty_facet_columns():
+    """grainlab 0.4's checkpoints hold 2 hint columns per polyhedral pair row (the support vertices); on
+    restore the facet columns are added empty (−1), so the next query starts from the support hints alone."""
+    from grainlab.engine.contacts import HINT_COLS, ContactStore
+
+    c = ContactStore.empty(3, cached=True)
+    c.hint = np.array([[4, 7], [0, 2]], np.int64)
+    checkpoint._widen_hints(c)
+    assert c.hint.shape == (2, HINT_COLS) and c.hint.dtype == np.int64 and c.hint.flags.c_contiguous
+    np.testing.assert_array_equal(c.hint[:, :2], [[4, 7], [0, 2]])
+    assert np.all(c.hint[:, 2:] == -1)
+    before = c.hint.copy()
+    checkpoint._widen_hints(c)  # a current checkpoint: unchanged
+    np.testing.assert_array_equal(c.hint, before)

@@ -47,7 +47,7 @@ from numba import njit
 from scipy.spatial.transform import Rotation
 
 from grainlab.engine.narrowphase import (BAND, EPA_MAX_ITER, GJK_MAX_ITER, _certified_facet, _contact_face, _pair,
-                                         _support_d, core_query, core_query_capped, support)
+                                         _support_d, core_query, core_query_cached, core_query_capped, support)
 from grainlab.shapes.table import ShapeTable, hull
 
 coal = pytest.importorskip("coal")
@@ -753,3 +753,83 @@ def test_certified_warm_penetration_allocates_nothing_and_repeats(table):
             nrt.memsys_disable_stats()
         assert s == _loop(*args, warm)  # the same sums, bit for bit
     assert counts[True] == counts[False], counts  # cold (EPA) as many as cold + warm: the warm ones none
+
+
+# -- the cached facet (Result.facet, core_query_cached) ------------------------------------------------------
+
+def _query_cached(tab, c, r):
+    """core_query_cached on c, warm from the answer r (its normal, hints and facet)."""
+    pos = np.array([c.xa, c.xb], float)
+    quat = np.array([c.qa, c.qb], float)
+    facet = tuple(np.int64(x) for x in r[14])
+    return core_query_cached(tab.verts, tab.vstart, tab.nstart, tab.nbr, pos, quat, 0, c.sa, c.ki, 1, c.sb, c.kj,
+                             r[2], r[3], r[4], r[11], r[12], facet, TOL * min(c.sa, c.sb))
+
+
+@pytest.mark.parametrize("cls, share", [("face", 0.0), ("edge", 0.8), ("vertex", 0.8)])
+def test_cached_facet_is_certified_again_a_step_later(table, cls, share):
+    """Persisting face–face, edge–edge and vertex–face penetrations: a certified answer carries its facet
+    (T's and the apex's vertex pairs, all in the pair's templates); a DEM step later that facet alone
+    answers (iters = 1: no GJK, no EPA) for at least ``share`` of the pairs (measured: 26 and 24 of 29), and
+    every answer, from the facet or not, passes the oracle's checks. An exact face–face contact is
+    degenerate: the step's turn of 1e-4 rad splits D's facet there into thin vertex–face and edge–edge
+    facets, so the cached triangle is rarely D's facet any more (2 of 30); the warm path then answers."""
+    cases = [c for c in _cases(table, cls, seed=CLASSES.index(cls) + 7) if c.exact_dist is None]
+    rng = np.random.default_rng(23)
+    with_facet = fast = 0
+    for c in cases:
+        r = _query(table, c)
+        warm = _query(table, c, g=r[2:5], ha=r[11], hb=r[12])
+        if warm[14][0] < 0:
+            continue
+        with_facet += 1
+        fa, fb = warm[14][:4], warm[14][4:]
+        assert all(table.vstart[c.ki] <= v < table.vstart[c.ki + 1] for v in fa)
+        assert all(table.vstart[c.kj] <= v < table.vstart[c.kj + 1] for v in fb)
+        c2 = _perturbed(c, rng, min(c.sa, c.sb))
+        r2 = _query_cached(table, c2, warm)
+        _check(table, c2, r2, _oracle(table, c2), "cached facet ")
+        ref = _query(table, c2, g=warm[2:5], ha=warm[11], hb=warm[12])  # the same step without the facet
+        assert abs(r2[1] - ref[1]) <= 1e-12 * min(c.sa, c.sb)
+        fast += r2[13] == 1
+    assert with_facet >= 0.8 * len(cases), (with_facet, len(cases))
+    assert fast >= share * with_facet, (fast, with_facet)
+
+
+def test_foreign_and_broken_facets_never_give_a_wrong_answer(table):
+    """The facet is only a seed: the facet of another pair, random vertex pairs of the right templates,
+    and indices outside them give the answer core_query gives without a facet (checked against the oracle
+    too), never a wrong one."""
+    rng = np.random.default_rng(31)
+    cases = [c for k in ("overlapping", "face", "vertex", "edge") for c in _cases(table, k, seed=CLASSES.index(k) + 7)
+             if c.exact_dist is None][::3]
+    donors = []
+    for c in cases:
+        r = _query(table, c)
+        w = _query(table, c, g=r[2:5], ha=r[11], hb=r[12])
+        if w[14][0] >= 0:
+            donors.append(w)
+    assert len(donors) >= 5
+    for k, c in enumerate(cases):
+        r = _query(table, c)
+        va = np.arange(table.vstart[c.ki], table.vstart[c.ki + 1])
+        vb = np.arange(table.vstart[c.kj], table.vstart[c.kj + 1])
+        donor = donors[k % len(donors)][14]
+        random = tuple(rng.choice(va, 4)) + tuple(rng.choice(vb, 4))
+        outside = (-5, 0, 1, 2, 3, 4, 5, 10 ** 6)
+        for facet in (donor, random, outside):
+            f = r._replace(facet=tuple(int(x) for x in facet))
+            got = _query_cached(table, c, f)
+            _check(table, c, got, _oracle(table, c), f"facet {facet} ")
+            assert abs(got[1] - r[1]) <= 1e-12 * min(c.sa, c.sb)
+
+
+def test_only_certified_answers_carry_a_facet(table):
+    """Separated pairs and EPA's answers (cold queries) carry no facet: the fast path is only ever seeded by
+    a certificate."""
+    rng = np.random.default_rng(5)
+    for cls, kinds in (("separated", [SMALL, MEDIUM, ELONG]), ("overlapping", [MEDIUM, ELONG])):
+        for _ in range(10):
+            c = _generic(table, rng, cls, kinds, 10 ** rng.uniform(-3, -1) * (1 if cls == "separated" else -1))
+            r = _query(table, c)
+            assert r[14] == (-1,) * 8

@@ -216,3 +216,18 @@ def test_two_stacked_boxes_push_with_kn_times_the_overlap_of_eq_1(turn):
     np.testing.assert_allclose(c.f[0], -kn * overlap * axis, rtol=0, atol=1e-9 * kn * overlap)
     lever = (c.c[0] - p.pos[0]) @ axis
     assert lever == pytest.approx(0.5 * s1 * shape.dims[2] - 0.5 * overlap, rel=1e-9)  # halfway in the overlap
+
+
+def test_small_angle_cos_sin_are_correct_to_rounding():
+    """quaternion.cos_sin (Taylor polynomials below SMALL_ANGLE, the library above) is within one ulp of
+    math.cos / math.sin (themselves correctly rounded to within an ulp) over 1e-300…1 rad, both signs."""
+    from grainlab.engine.quaternion import SMALL_ANGLE, cos_sin
+
+    rng = np.random.default_rng(3)
+    angles = np.concatenate([10 ** rng.uniform(-300, 0, 20000), rng.uniform(-SMALL_ANGLE, SMALL_ANGLE, 20000),
+                             [0.0, SMALL_ANGLE, -SMALL_ANGLE, np.nextafter(SMALL_ANGLE, 0.0)]])
+    angles = np.concatenate([angles, -angles])
+    for t in angles:
+        c, s = cos_sin(float(t))
+        assert abs(c - math.cos(t)) <= math.ulp(math.cos(t)), t
+        assert abs(s - math.sin(t)) <= math.ulp(math.sin(t)), t

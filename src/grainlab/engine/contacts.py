@@ -8,7 +8,8 @@ first body (N), ``tj`` [m, 3] torque on the second body about its centre (N·m),
 [m, 3] the contact point (m; spheres: zero length, the point is x_i + (r_i − δ/2)·n).
 
 Polyhedron lists also carry the narrow phase's warm start, by key like the history: ``nrm`` [m, 3] the
-last normal, ``hint`` [m, 2] the last support vertices (global rows of the shape table), ``gap`` [m] a
+last normal, ``hint`` [m, 10] the last support vertices (global rows of the shape table) and the last certified
+facet of the core query (8 of them, −1: none; :class:`grainlab.engine.narrowphase.Result`), ``gap`` [m] a
 lower bound of the rounded bodies' separation (m; 0 in contact and after a rebuild), and output ``ov`` [m]
 the overlap of the last step (m, < 0 apart) and ``cn`` [m, 3] its contact normal; wall rows: ``whint`` [mw] and ``wov`` [mw]. Sphere lists
 keep these at zero length.
@@ -28,6 +29,9 @@ import numpy as np
 from numba import njit
 
 from grainlab.engine.broadphase import neighbour_pairs, wall_pairs
+from grainlab.engine.narrowphase.records import FACET_COLS
+
+HINT_COLS = 2 + FACET_COLS  # a pair row's warm-start hints: its support vertices (2), then its certified facet
 
 
 def _zeros3(m):
@@ -69,7 +73,7 @@ class ContactStore:
         z = np.zeros(n + 1, np.int64)
         return cls(e, e, _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), z, z.copy(),
                    np.empty(0, np.int32), e, e, _zeros3(0), _zeros3(0), _zeros3(0), _zeros3(0), np.zeros(0), z.copy(), cached,
-                   _zeros3(0), np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), _zeros3(0), np.zeros(0, np.int64),
+                   _zeros3(0), np.zeros((0, HINT_COLS), np.int64), np.zeros(0), np.zeros(0), _zeros3(0), np.zeros(0, np.int64),
                    np.zeros(0))
 
     @property
@@ -92,7 +96,7 @@ class ContactStore:
         if self.cached:
             fs, mom, self.nrm, self.hint = _carry(
                 self.pi, self.pj, [self.fs, self.mom, self.nrm, self.hint],
-                [_zeros3(m), _zeros3(m), _zeros3(m), np.full((m, 2), -1, np.int64)], pi, pj)
+                [_zeros3(m), _zeros3(m), _zeros3(m), np.full((m, HINT_COLS), -1, np.int64)], pi, pj)
             self.gap = np.zeros(m)  # bodies may have been resized since (growth compaction): query afresh
             self.ov = np.zeros(m)
             self.cn = _zeros3(m)

@@ -17,7 +17,7 @@ from numba import njit, prange
 
 from grainlab.engine import quaternion
 from grainlab.engine.law import linear_rolling, pair_stiffness, wall_stiffness
-from grainlab.engine.narrowphase import core_query, support
+from grainlab.engine.narrowphase import core_query_cached, support
 
 
 @njit(cache=True, inline="always")
@@ -288,7 +288,8 @@ def _polyhedron_pair(k, i, j, pos, vel, omega, quat, radius, size, shape, verts,
     along it, between the two rounded surfaces: ½ (p_a + r1 n + p_b − r2 n). Kn follows Eq. 3 with the
     volume-equivalent radii; no rolling resistance (Section 2.2). A pair whose gap lower bound stays
     positive after this step's largest possible approach is skipped (conservative advancement), and
-    each query starts from the last normal and support vertices (``nrm``, ``hint``: warm-start caches;
+    each query starts from the last certified facet, normal and support vertices (``nrm``, ``hint``: warm-start
+    caches;
     ``ov``, ``cn``: outputs, the overlap and the normal of each queried row). Returns (touching,
     overlap ratio, query failed, force on i [3], its arm from x_i [3]). At most 30 arguments: beyond,
     Python passes them as *args, which Numba's inliner refuses."""
@@ -313,13 +314,16 @@ def _polyhedron_pair(k, i, j, pos, vel, omega, quat, radius, size, shape, verts,
     sj = size[j]
     ki = shape[i]
     kj = shape[j]
-    q = core_query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, nrm[k, 0], nrm[k, 1], nrm[k, 2],
-                   hint[k, 0], hint[k, 1], tol * min(si, sj))
+    facet = (hint[k, 2], hint[k, 3], hint[k, 4], hint[k, 5], hint[k, 6], hint[k, 7], hint[k, 8], hint[k, 9])
+    q = core_query_cached(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, nrm[k, 0], nrm[k, 1],
+                          nrm[k, 2], hint[k, 0], hint[k, 1], facet, tol * min(si, sj))
     dist, nx, ny, nz = q.dist, q.nx, q.ny, q.nz
     failed = q.status < 0
     nrm[k, 0], nrm[k, 1], nrm[k, 2] = nx, ny, nz
     cn[k, 0], cn[k, 1], cn[k, 2] = nx, ny, nz
     hint[k, 0], hint[k, 1] = q.ha, q.hb
+    for a in range(8):
+        hint[k, 2 + a] = q.facet[a]
     ri = si * rounding[ki]
     rj = sj * rounding[kj]
     overlap = ri + rj - dist  # −d_p, Eq. 1
@@ -382,15 +386,20 @@ def _polyhedron_wall(k, p, pos, vel, omega, quat, size, shape, verts, vstart, ns
         _store(k, zero, zero, zero, f, fs, mom)
         kn_out[k] = 0.0
         return False, 0.0, zero, zero
+    # depths in the body frame: r − (o·n_w + s·(u·Qᵀn_w)) = r − h0 + s·(u·b), b = Qᵀ(−n_w); one dot product per
+    # vertex, and the depth-weighted mean of the vertices turned to the world frame once
+    h0 = ox * wnx + oy * wny + oz * wnz
     sx = sy = sz = sw = 0.0
     for u in range(vstart[sh], vstart[sh + 1]):
-        ux, uy, uz = quaternion.rotate(qw, qx, qy, qz, verts[u, 0], verts[u, 1], verts[u, 2], 1.0)
-        depth = r - (ox * wnx + oy * wny + oz * wnz + s * (ux * wnx + uy * wny + uz * wnz))
+        depth = r - h0 + s * (verts[u, 0] * bx + verts[u, 1] * by + verts[u, 2] * bz)
         if depth > 0.0:
-            sx += depth * ux
-            sy += depth * uy
-            sz += depth * uz
+            sx += depth * verts[u, 0]
+            sy += depth * verts[u, 1]
+            sz += depth * verts[u, 2]
             sw += depth
+    if sw <= 0.0:  # the support's own depth rounded to zero in the body frame: it alone bears the load
+        sx, sy, sz, sw = verts[v, 0], verts[v, 1], verts[v, 2], 1.0
+    sx, sy, sz = quaternion.rotate(qw, qx, qy, qz, sx, sy, sz, 1.0)
     hx = r - 0.5 * overlap  # from the core points to the middle of the overlap, against n_w
     ax = s * sx / sw - hx * wnx
     ay = s * sy / sw - hx * wny

@@ -36,14 +36,27 @@ def rotate(q0, q1, q2, q3, x, y, z, sign):
     return x + q0 * tx + b * tz - c * ty, y + q0 * ty + c * tx - a * tz, z + q0 * tz + a * ty - b * tx
 
 
+SMALL_ANGLE = 1e-2  # below, cos and sin by their Taylor polynomials (first neglected term < 1e-20 relative)
+
+
+@njit(cache=True, inline="always")
+def cos_sin(angle):
+    """(cos θ, sin θ): for |θ| < SMALL_ANGLE (a DEM step turns a grain by ~1e-5 rad) the Taylor polynomials
+    to θ⁶ and θ⁷, whose first neglected terms θ⁸/8! and θ⁹/9! are below 1e-20 (relative): correct to
+    rounding, at a fraction of the library calls' cost; else math.cos and math.sin."""
+    if abs(angle) >= SMALL_ANGLE:
+        return math.cos(angle), math.sin(angle)
+    t2 = angle * angle
+    return (1.0 - t2 * (0.5 - t2 * (1.0 / 24.0 - t2 * (1.0 / 720.0))),
+            angle * (1.0 - t2 * (1.0 / 6.0 - t2 * (1.0 / 120.0 - t2 * (1.0 / 5040.0)))))
+
+
 @njit(cache=True, inline="always")
 def spin(q0, q1, q2, q3, l0, l1, l2, axis, angle):
     """Free rotation about body axis ``axis`` by ``angle``: q ← q ⊗ (cos ½θ, sin ½θ e_axis), and the
     body-frame angular momentum turns the other way, L_b ← R_axis(−θ) L_b."""
-    ch = math.cos(0.5 * angle)
-    sh = math.sin(0.5 * angle)
-    co = math.cos(angle)
-    si = math.sin(angle)
+    ch, sh = cos_sin(0.5 * angle)
+    co, si = cos_sin(angle)
     if axis == 0:
         q0, q1, q2, q3 = ch * q0 - sh * q1, ch * q1 + sh * q0, ch * q2 + sh * q3, ch * q3 - sh * q2
         l1, l2 = co * l1 + si * l2, co * l2 - si * l1

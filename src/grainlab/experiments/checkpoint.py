@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from grainlab.io import results
-from grainlab.engine.contacts import ContactStore
+from grainlab.engine.contacts import HINT_COLS, ContactStore
 from grainlab.engine.law import ContactLaw
 from grainlab.engine.servo import StressServo
 from grainlab.shapes.table import ShapeTable
@@ -99,6 +99,14 @@ def snapshot(run, driver: dict) -> tuple[dict, dict]:
     return arrays, meta
 
 
+def _widen_hints(c: ContactStore) -> None:
+    """A checkpoint of before the facet cache (grainlab 0.4) holds 2 hint columns: the facet columns are
+    added empty (−1), which the next query fills."""
+    if c.hint is not None and c.hint.ndim == 2 and c.hint.shape[1] < HINT_COLS:
+        pad = np.full((c.hint.shape[0], HINT_COLS - c.hint.shape[1]), -1, np.int64)
+        c.hint = np.ascontiguousarray(np.hstack([c.hint.astype(np.int64), pad]))
+
+
 def restore(arrays: dict, meta: dict):
     """The run of a snapshot (a :class:`Triaxial` with its simulation, or a :class:`Simulation`) and the
     driver state."""
@@ -108,6 +116,7 @@ def restore(arrays: dict, meta: dict):
     sim.particles = _restore(Particles, "particles", *args)
     sim.walls = _restore(Walls, "walls", *args)
     sim.contacts = _restore(ContactStore, "contacts", *args)
+    _widen_hints(sim.contacts)
     sim._law = _restore(ContactLaw, "law", *args)
     sim.shapes = _restore(ShapeTable, "shapes", *args)
     sim._scratch = block_scratch()  # sized for this machine's thread pool

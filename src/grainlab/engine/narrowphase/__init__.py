@@ -90,9 +90,22 @@ facet; nothing is returned without EPA's certificate or this one. Measured on a 
 (benchmarks/narrowphase_packing.py): ~97 % of the warm penetrating queries are certified, at ~2.5
 supports each, with no allocation.
 
+The cached facet (``core_query_cached``)
+----------------------------------------
+A certified answer carries its facet (``Result.facet``: the vertex pairs of T and of the apex X; EPA's and
+GJK's answers carry none, :data:`NOFACET`). The contact store keeps it beside the support hints, and the
+next step's query first rebuilds T and X from those vertex pairs at the new poses, takes T's plane, one
+support of D along its normal (climbs from T's first vertex pair) for the upper bound, and the same
+certificate (``warm._recertified``, ``warm._certify``): no contact-face search, no GJK. Only when that fails
+(the contact moved to another facet of D, or came within its depth of an edge of it) does the warm path
+above run. The vertex pairs are only a seed, the certificate is computed afresh: a stale, foreign or
+out-of-range facet gives the answer core_query gives without it. Measured on the 1 000-grain bench packing
+(benchmarks/narrowphase_packing.py, one thread): 3 181 of 3 403 penetrating queries answered from their
+facet, 0.61 µs per penetrating query against 1.30 µs without the facet, the same depths to 2e-16·L.
+
 Modules: ``records`` (constants, named records), ``support`` (support mapping, points of D, witness points),
 ``simplex`` (closest point of a segment / triangle / tetrahedron), ``gjk``, ``epa``, ``warm`` (contact face,
-certified facet path), ``query`` (``core_query``, ``core_query_capped``).
+certified facet path, cached facet), ``query`` (``core_query``, ``core_query_cached``, ``core_query_capped``).
 
 Memory: the separated path, the warm seeding and the certified facet path allocate nothing (scalars and
 tuples only); EPA allocates two buffers (float64 [3·132 + 4·264], int64 [4·132 + 13·264]) per call —
@@ -103,12 +116,12 @@ from __future__ import annotations
 
 from grainlab.engine.narrowphase.epa import _epa
 from grainlab.engine.narrowphase.gjk import _gjk
-from grainlab.engine.narrowphase.query import _pair, core_query, core_query_capped
-from grainlab.engine.narrowphase.records import (BAND, DEGENERATE, EPA_MAX_ITER, FP_FLOOR, GJK_MAX_ITER, REL_GAP,
-                                                 Closest, Facet, GjkResult, Hints, Pair, Result, Simplex)
+from grainlab.engine.narrowphase.query import _pair, core_query, core_query_cached, core_query_capped
+from grainlab.engine.narrowphase.records import (BAND, DEGENERATE, EPA_MAX_ITER, FP_FLOOR, GJK_MAX_ITER, NOFACET,
+                                                 REL_GAP, Closest, Facet, GjkResult, Hints, Pair, Result, Simplex)
 from grainlab.engine.narrowphase.support import _support_d, support
-from grainlab.engine.narrowphase.warm import _certified_facet, _contact_face
+from grainlab.engine.narrowphase.warm import _certified_facet, _contact_face, _recertified
 
-__all__ = ["BAND", "DEGENERATE", "EPA_MAX_ITER", "FP_FLOOR", "GJK_MAX_ITER", "REL_GAP", "Closest", "Facet",
-           "GjkResult", "Hints", "Pair", "Result", "Simplex", "core_query", "core_query_capped", "support",
-           "_certified_facet", "_contact_face", "_epa", "_gjk", "_pair", "_support_d"]
+__all__ = ["BAND", "DEGENERATE", "EPA_MAX_ITER", "FP_FLOOR", "GJK_MAX_ITER", "NOFACET", "REL_GAP", "Closest", "Facet",
+           "GjkResult", "Hints", "Pair", "Result", "Simplex", "core_query", "core_query_cached", "core_query_capped",
+           "support", "_certified_facet", "_contact_face", "_epa", "_gjk", "_pair", "_recertified", "_support_d"]

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from grainlab.engine.narrowphase.records import _INF, DEGENERATE, REL_GAP, Result
+from grainlab.engine.narrowphase.records import _INF, DEGENERATE, NOFACET, REL_GAP, Result
 from grainlab.engine.narrowphase.simplex import _bary3, _perpendiculars, _plane
 from grainlab.engine.narrowphase.support import _answer, _clamped, _lowest, _pick, _support_d, _to_body
 
@@ -329,7 +329,7 @@ def _epa_answer(verts, pair, W, FP, VA, VB, FV, alive, nfh, status, f, fu0, fu1,
     elif status == 1 and dist > tol:
         status = 0
     return _answer(verts, pair, status, dist, nx, ny, nz, la, lb, lc, (VA[fu0], VA[fu1], VA[fu2]),
-                   (VB[fu0], VB[fu1], VB[fu2]), ha, hb, iters)
+                   (VB[fu0], VB[fu1], VB[fu2]), ha, hb, iters, NOFACET)
 
 
 @njit(cache=True)
@@ -375,7 +375,7 @@ def _epa(verts, nstart, nbr, pair, S, hints, gx, gy, gz, max_iter, iters):
     fx, fy, fz = fx / fl, fy / fl, fz / fl
     x, y, z = pair.xi
     ha, hb = hints.ha, hints.hb
-    failed = Result(-2, 0.0, fx, fy, fz, x, y, z, x, y, z, ha, hb, iters)
+    failed = Result(-2, 0.0, fx, fy, fz, x, y, z, x, y, z, ha, hb, iters, NOFACET)
 
     if not _blow_up(verts, nstart, nbr, pair, W, VA, VB, S.n, fx, fy, fz, ha, hb):
         return failed

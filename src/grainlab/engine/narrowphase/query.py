@@ -13,11 +13,11 @@ from numba.extending import intrinsic, overload
 from grainlab.engine import quaternion
 from grainlab.engine.narrowphase.epa import _epa
 from grainlab.engine.narrowphase.gjk import _gjk
-from grainlab.engine.narrowphase.records import (BAND, EPA_MAX_ITER, FP_FLOOR, GJK_MAX_ITER, Hints, Pair, Result,
-                                                 Simplex)
+from grainlab.engine.narrowphase.records import (BAND, EPA_MAX_ITER, FP_FLOOR, GJK_MAX_ITER, NOFACET, Hints, Pair,
+                                                 Result, Simplex)
 from grainlab.engine.narrowphase.simplex import _with
 from grainlab.engine.narrowphase.support import _far_point, _support_d, _witness
-from grainlab.engine.narrowphase.warm import _certified_facet, _contact_face
+from grainlab.engine.narrowphase.warm import _certified_facet, _contact_face, _recertified
 
 
 def _borrowed(arr):
@@ -65,24 +65,46 @@ def _pair(vstart, pos, quat, i, si, ki, j, sj, kj, tol):
 def core_query(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol):
     """Signed distance of the cores of bodies i (A) and j (B); see the module docstring.
 
-    Returns a :class:`Result` (status, dist, nx, ny, nz, pax, pay, paz, pbx, pby, pbz, ha, hb, iters): n unit
-    from A to B, p_a, p_b world witness points on the two core boundaries with p_b − p_a = dist·n, (ha, hb)
-    the support hints to cache, iters the GJK + EPA iterations."""
-    # the integers as int64 (a prange index is unsigned, a constant a literal; np.int64 caps: not as literal
-    # constants), so that whatever the caller's types this shares core_query_capped's compiled int64 version
-    return core_query_capped(verts, vstart, nstart, nbr, pos, quat, np.int64(i), si, np.int64(ki), np.int64(j), sj,
-                             np.int64(kj), gx, gy, gz, np.int64(ha), np.int64(hb), tol, np.int64(GJK_MAX_ITER),
-                             np.int64(EPA_MAX_ITER))
+    Returns a :class:`Result` (status, dist, nx, ny, nz, pax, pay, paz, pbx, pby, pbz, ha, hb, iters, facet): n
+    unit from A to B, p_a, p_b world witness points on the two core boundaries with p_b − p_a = dist·n, (ha, hb)
+    the support hints to cache, iters the GJK + EPA iterations, facet the certified facet to cache."""
+    return _core(verts, vstart, nstart, nbr, pos, quat, np.int64(i), si, np.int64(ki), np.int64(j), sj, np.int64(kj),
+                 gx, gy, gz, np.int64(ha), np.int64(hb), tol, np.int64(GJK_MAX_ITER), np.int64(EPA_MAX_ITER))
+
+
+@njit(cache=True, inline="always")
+def core_query_cached(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, facet, tol):
+    """``core_query`` that first tries the facet of the pair's last certified answer (``facet``: its
+    Result.facet; :data:`NOFACET` for none), certified again at the new poses (warm.``_recertified``).
+    Inlined into its caller, with borrowed arrays, so that the common case (the facet certified again)
+    costs no reference counting and no call into the general query."""
+    if facet[0] >= 0:
+        pair = _pair(vstart, pos, quat, i, si, ki, j, sj, kj, tol)
+        c = _recertified(_borrowed(verts), _borrowed(nstart), _borrowed(nbr), pair, facet, 0)
+        if c.code == 1:
+            return c.result
+    return _core(verts, vstart, nstart, nbr, pos, quat, np.int64(i), si, np.int64(ki), np.int64(j), sj, np.int64(kj),
+                 gx, gy, gz, np.int64(ha), np.int64(hb), tol, np.int64(GJK_MAX_ITER), np.int64(EPA_MAX_ITER))
 
 
 @njit(cache=True)
 def core_query_capped(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol,
                       gjk_max_iter, epa_max_iter):
     """``core_query`` with explicit iteration caps (GJK supports per GJK run, EPA added vertices)."""
+    return _core(verts, vstart, nstart, nbr, pos, quat, np.int64(i), si, np.int64(ki), np.int64(j), sj, np.int64(kj),
+                 gx, gy, gz, np.int64(ha), np.int64(hb), tol, np.int64(gjk_max_iter), np.int64(epa_max_iter))
+
+
+@njit(cache=True)
+def _core(verts, vstart, nstart, nbr, pos, quat, i, si, ki, j, sj, kj, gx, gy, gz, ha, hb, tol, gjk_max_iter,
+          epa_max_iter):
+    """The three entries' one compiled body. They pass the integers as int64 (a prange index is unsigned, a
+    constant a literal; np.int64 casts, not as literal constants), so that whatever their callers' types
+    this compiles once."""
     verts, vstart, nstart, nbr, pos, quat = (_borrowed(verts), _borrowed(vstart), _borrowed(nstart), _borrowed(nbr),
                                              _borrowed(pos), _borrowed(quat))
     pair = _pair(vstart, pos, quat, i, si, ki, j, sj, kj, tol)
-    return _query(verts, nstart, nbr, pair, gx, gy, gz, int(ha), int(hb), gjk_max_iter, epa_max_iter)
+    return _query(verts, nstart, nbr, pair, gx, gy, gz, ha, hb, gjk_max_iter, epa_max_iter)
 
 
 @njit(cache=True, inline="always")
@@ -161,4 +183,4 @@ def _separated(verts, pair, r, gx, gy, gz, iters):
         nx, ny, nz = gx, gy, gz
     xi, xj = pair.xi, pair.xj
     return Result(status, dist, nx, ny, nz, xi[0] + pax, xi[1] + pay, xi[2] + paz, xj[0] + pbx, xj[1] + pby,
-                  xj[2] + pbz, S.ia0, S.ib0, iters)
+                  xj[2] + pbz, S.ia0, S.ib0, iters, NOFACET)

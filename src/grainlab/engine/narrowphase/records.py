@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
+
 GJK_MAX_ITER = 128
 EPA_MAX_ITER = 128
 REL_GAP = 1e-9  # relative part of the convergence gap (normal accuracy when the gap test ends the loop)
@@ -20,6 +22,10 @@ DEGENERATE = 1e-12  # a triangle (tetrahedron) is degenerate when its area (volu
 WEIGHT_ROUNDING = 1e-14
 
 _INF = 1e300
+# the certified facet of the last answer (:class:`Result`.facet): vertex pairs of T and of the apex X, as
+# (ia0, ia1, ia2, ia_X, ib0, ib1, ib2, ib_X); all −1: none (int64, as the cache's: one compiled type)
+NOFACET = tuple(np.int64(-1) for _ in range(8))
+FACET_COLS = 8  # hint columns [2, 10) of a pair row hold its facet (grainlab.engine.contacts)
 
 
 class Pair(NamedTuple):
@@ -99,7 +105,8 @@ class GjkResult(NamedTuple):
 
 class Result(NamedTuple):
     """core_query's answer: n unit from A to B, p_a, p_b world witness points on the two core boundaries with
-    p_b − p_a = dist·n, (ha, hb) the support hints to cache, iters the GJK + EPA iterations."""
+    p_b − p_a = dist·n, (ha, hb) the support hints to cache, iters the GJK + EPA iterations, ``facet`` the
+    certified facet to cache (:data:`NOFACET` unless the certified facet path gave the answer)."""
     status: int
     dist: float
     nx: float
@@ -114,6 +121,7 @@ class Result(NamedTuple):
     ha: int
     hb: int
     iters: int
+    facet: tuple
 
 
 class Facet(NamedTuple):

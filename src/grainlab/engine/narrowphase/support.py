@@ -152,11 +152,12 @@ def _clamped(la, lb, lc):
 
 
 @njit(cache=True, inline="always")
-def _answer(verts, pair, status, dist, nx, ny, nz, la, lb, lc, ja, jb, ha, hb, iters):
+def _answer(verts, pair, status, dist, nx, ny, nz, la, lb, lc, ja, jb, ha, hb, iters, facet):
     """core_query's answer from a face of D (outward unit normal n, weights l of the origin's projection on
-    its vertex pairs ja, jb): normal −n, and the hints of the heaviest vertex pair (else (ha, hb))."""
+    its vertex pairs ja, jb): normal −n, the hints of the heaviest vertex pair (else (ha, hb)), and the
+    facet to cache."""
     pax, pay, paz, pbx, pby, pbz, ha, hb = _witness(verts, pair, np.int64(3), la, lb, lc, ja, jb, ha, hb)
     x, y, z = pair.xi
     # p_b is relative to x_A + c = x_B: b_k were computed relative to x_B (without c)
     return Result(status, dist, -nx, -ny, -nz, x + pax, y + pay, z + paz, x + pair.cx + pbx, y + pair.cy + pby,
-                  z + pair.cz + pbz, ha, hb, iters)
+                  z + pair.cz + pbz, ha, hb, iters, facet)

@@ -8,9 +8,10 @@ import math
 from numba import njit
 
 from grainlab.engine.narrowphase.gjk import _gjk
-from grainlab.engine.narrowphase.records import _INF, REL_GAP, Facet, Hints, Pair, Result, Simplex
-from grainlab.engine.narrowphase.simplex import _bary3, _perpendiculars, _plane
-from grainlab.engine.narrowphase.support import _answer, _clamped, _far_point, _pick, _to_body, _world, _wpoint
+from grainlab.engine.narrowphase.records import _INF, DEGENERATE, NOFACET, REL_GAP, Facet, Hints, Pair, Result, Simplex
+from grainlab.engine.narrowphase.simplex import _bary3, _cross_of, _perpendiculars, _plane
+from grainlab.engine.narrowphase.support import (_answer, _clamped, _far_point, _pick, _support_d, _to_body, _world,
+                                                 _wpoint)
 
 
 @njit(cache=True)
@@ -138,6 +139,26 @@ def _side_offset(u, v, X, o):
 
 
 @njit(cache=True, inline="always")
+def _side_clears(u, v, X, o, bound):
+    """Whether the face (u, v, X) of a pyramid with apex X (o strictly inside its base) has an offset of at
+    least ``bound`` (its plane as :func:`_plane3` makes it): the test of :func:`_side_offset` ≥ bound without
+    its square root and division. False when degenerate."""
+    ab, ac, n, nn = _cross_of(u, v, X)
+    if not nn > (DEGENERATE * max(ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2],
+                                  ac[0] * ac[0] + ac[1] * ac[1] + ac[2] * ac[2])) ** 2:
+        return False
+    dm = (n[0] * (u[0] + v[0] + X[0]) + n[1] * (u[1] + v[1] + X[1]) + n[2] * (u[2] + v[2] + X[2])) / 3.0
+    h = n[0] * o[0] + n[1] * o[1] + n[2] * o[2] - dm
+    if h > 0.0:
+        dm, h = -dm, -h
+    if not h < 0.0:
+        return False
+    if dm >= 0.0:  # offset dm/|n| ≥ 0
+        return bound <= 0.0 or dm * dm >= bound * bound * nn
+    return bound < 0.0 and dm * dm <= bound * bound * nn
+
+
+@njit(cache=True, inline="always")
 def _moved(pair, tx, ty, tz):
     """The pair with B moved by t: D_t = D + t."""
     return Pair(pair.a0, pair.a1, pair.b0, pair.b1, pair.RA, pair.RB, pair.si, pair.sj, pair.cx + tx, pair.cy + ty,
@@ -204,7 +225,7 @@ def _certified_facet(verts, nstart, nbr, pair, gx, gy, gz, ov, face, iters, gjk_
     unit warm normal; ov > 0: the overlap of the cores along it; ``face``: the start simplex, on D's face
     facing the origin along −g; ``iters``: the iterations so far. Returns a :class:`Facet`."""
     zero = (0.0, 0.0, 0.0)
-    none = Result(-2, 0.0, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1, -1, 0)
+    none = Result(-2, 0.0, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1, -1, 0, NOFACET)
     # D_t = D + t·g (B moved by t along g): its distance to the origin is about t − ov > 0, and for t ≫ the
     # facets' size its closest point is the foot of −t·g on D's facet next to the origin's projection, which
     # GJK reaches along directions within a few degrees of g (supports next to the contact, not across D)
@@ -228,24 +249,64 @@ def _certified_facet(verts, nstart, nbr, pair, gx, gy, gz, ov, face, iters, gjk_
     T0, T1, T2 = _wpoint(verts, pair, ia0, ib0), _wpoint(verts, pair, ia1, ib1), _wpoint(verts, pair, ia2, ib2)
     S = _wpoint(verts, pair, sa, sb)
     fa, fb, xx, xy, xz = _far_point(verts, pair, gx, gy, gz)
-    X = (xx, xy, xz)
-    nx, ny, nz, p, ok = _plane3(T0, T1, T2, X)
+    tet = Simplex(4, T0, T1, T2, (xx, xy, xz), ia0, ia1, ia2, fa, ib0, ib1, ib2, fb)
+    nx, ny, nz, p, ok = _plane3(T0, T1, T2, tet.p3)
     if not ok or nx * mx + ny * my + nz * mz < 0.5 or p < 0.0:
         return nothing
-    # upper bound of the depth: h_D(m); lower bound: the origin's distance to the boundary of the pyramid
-    # P = conv(T, X) ⊂ D, its smallest face offset
-    upper = mx * S[0] + my * S[1] + mz * S[2]
+    return _certify(verts, pair, tet, nx, ny, nz, p, mx * S[0] + my * S[1] + mz * S[2], r.hints, iters)
+
+
+@njit(cache=True)
+def _recertified(verts, nstart, nbr, pair, facet, iters):
+    """The facet cached by the last certified answer (``facet``: T's and X's vertex pairs, Result.facet),
+    certified again at the bodies' new poses: T, X and T's plane from the same vertex pairs, the upper bound
+    h_D(n) by one support along T's normal (climbs from T's first vertex pair), then :func:`_certify`. A
+    persisting contact whose facet of D has not changed costs no GJK and no contact-face search. Returns a
+    :class:`Facet` (code 1: certified; else 0, the warm path follows). The vertex pairs are only a seed:
+    the certificate is computed afresh, so a stale or foreign facet cannot give a wrong answer."""
+    ia0, ia1, ia2, fa, ib0, ib1, ib2, fb = facet
+    zero = (0.0, 0.0, 0.0)
+    nothing = Facet(0, Result(-2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1, -1, iters, NOFACET),
+                    Simplex(0, zero, zero, zero, zero, -1, -1, -1, -1, -1, -1, -1, -1), Hints(-1, -1), iters)
+    a0, a1, b0, b1 = pair.a0, pair.a1, pair.b0, pair.b1
+    if not (a0 <= min(ia0, ia1, ia2, fa) and max(ia0, ia1, ia2, fa) < a1 and b0 <= min(ib0, ib1, ib2, fb)
+            and max(ib0, ib1, ib2, fb) < b1):
+        return nothing
+    T0, T1, T2 = _wpoint(verts, pair, ia0, ib0), _wpoint(verts, pair, ia1, ib1), _wpoint(verts, pair, ia2, ib2)
+    tet = Simplex(4, T0, T1, T2, _wpoint(verts, pair, fa, fb), ia0, ia1, ia2, fa, ib0, ib1, ib2, fb)
+    nx, ny, nz, p, ok = _plane3(T0, T1, T2, tet.p3)
+    if not ok or p < 0.0:
+        return nothing
+    sa, sb, sx, sy, sz = _support_d(verts, nstart, nbr, pair, nx, ny, nz, ia0, ib0)
+    c = _certify(verts, pair, tet, nx, ny, nz, p, nx * sx + ny * sy + nz * sz, Hints(sa, sb), iters + 1)
+    return c if c.code == 1 else nothing
+
+
+@njit(cache=True)
+def _certify(verts, pair, tet, nx, ny, nz, p, upper, hints, iters):
+    """Steps (3)–(4) of the certified facet path on the tetrahedron ``tet`` = (T, X) of points of D: T's
+    outward unit normal n and offset p (the origin below T's plane by p), ``upper`` = h_D(m) for a unit m
+    near n. Returns a :class:`Facet`: code 1, the answer (and its facet to cache), else code 2 with ``tet``
+    to seed EPA."""
+    T0, T1, T2, X = tet.p0, tet.p1, tet.p2, tet.p3
+    ia0, ia1, ia2, ib0, ib1, ib2 = tet.ia0, tet.ia1, tet.ia2, tet.ib0, tet.ib1, tet.ib2
+    zero = (0.0, 0.0, 0.0)
+    # lower bound: the origin's distance to the boundary of the pyramid P = conv(T, X) ⊂ D, its smallest
+    # face offset; certified when it is at least upper − eps (each face tested against that bound)
     eps = max(pair.floor, min(pair.tol, REL_GAP * p))
     o = ((T0[0] + T1[0] + T2[0]) / 3.0, (T0[1] + T1[1] + T2[1]) / 3.0, (T0[2] + T1[2] + T2[2]) / 3.0)
-    lower = min(p, _side_offset(T0, T1, X, o), _side_offset(T1, T2, X, o), _side_offset(T2, T0, X, o))
-    tet = Simplex(4, T0, T1, T2, X, ia0, ia1, ia2, fa, ib0, ib1, ib2, fb)
+    bound = upper - eps
+    certified = (p >= bound and _side_clears(T0, T1, X, o, bound) and _side_clears(T1, T2, X, o, bound)
+                 and _side_clears(T2, T0, X, o, bound))
     Y = zero
     ya = yb = -1
     c1 = c2 = 0
-    if upper - lower > eps and not (ia0 == ia1 and ia1 == ia2):
-        lower, ya, yb, c1, c2, Y = _parallelogram(verts, pair, tet, p, lower)
-    uncertified = Facet(2, none, tet, r.hints, iters)
-    if upper - lower > eps:  # not certified (EPA from the tetrahedron, its faces are those of P)
+    if not certified and not (ia0 == ia1 and ia1 == ia2):
+        lower, ya, yb, c1, c2, Y = _parallelogram(verts, pair, tet, p, -_INF)
+        certified = upper - lower <= eps
+    none = Result(-2, 0.0, nx, ny, nz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1, -1, 0, NOFACET)
+    uncertified = Facet(2, none, tet, hints, iters)
+    if not certified:  # EPA from the tetrahedron, its faces are those of P
         return uncertified
     # certified: depth p ∈ [lower, upper], normal n = −(T's normal); witness points from the origin's
     # projection p·n on T (or, for a parallelogram, on its other half), expressed on the vertex pairs
@@ -261,5 +322,6 @@ def _certified_facet(verts, nstart, nbr, pair, gx, gy, gz, ov, face, iters, gjk_
     la, lb, lc = _clamped(la, lb, lc)
     dist = -p
     status = 2 if abs(dist) <= pair.tol else 1
-    res = _answer(verts, pair, status, dist, nx, ny, nz, la, lb, lc, ja, jb, ja[0], jb[0], iters)
+    facet = (ja[0], ja[1], ja[2], tet.ia3, jb[0], jb[1], jb[2], tet.ib3)
+    res = _answer(verts, pair, status, dist, nx, ny, nz, la, lb, lc, ja, jb, ja[0], jb[0], iters, facet)
     return Facet(1, res, tet, Hints(res.ha, res.hb), iters)
