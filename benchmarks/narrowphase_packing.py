@@ -134,13 +134,18 @@ def _simulation(sample):
 def packing_queries(sample, steps):
     """The queries of the next DEM step of ``sample`` after ``steps`` steps: a dict of arrays."""
     _check_cache()
-    from grainlab.engine.simulation import NARROW_TOL
-
     sim = _simulation(sample)
     sim.run(steps)
+    return queries_of(sim)
+
+
+def queries_of(sim):
+    """The queries the next step of ``sim`` makes: the rows that the skip tests of polyhedron_forces
+    (conservative advancement, then bounding spheres) let through, with their warm-start caches."""
+    from grainlab.engine.simulation import NARROW_TOL
+
     p, c, sh = sim.particles, sim.contacts, sim.shapes
     pi, pj = c.pi.astype(np.int64), c.pj.astype(np.int64)
-    # the skip tests of polyhedron_forces (conservative advancement, then bounding spheres)
     dv = p.vel[pj] - p.vel[pi]
     wi = np.linalg.norm(p.omega[pi], axis=1)
     wj = np.linalg.norm(p.omega[pj], axis=1)

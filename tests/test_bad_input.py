@@ -94,6 +94,7 @@ CASES = [
     (["resume", "noconfig"], "run 'noconfig': run.json has no valid 'config' entry"),
     (["resume", "old"], "run 'old': started with grainlab 0.0.1, this is grainlab"),
     (T + ["--kinetic-limit", "0"], "kinetic_limit (command line) = 0.0: must be in (0, inf)"),
+    (T + ["--deposition-weight", "0"], "deposition_weight (command line) = 0.0: must be in (0, 100]"),
 ]
 
 

@@ -256,3 +256,30 @@ def test_default_grading_is_toyoura_and_pinned_only_when_a_file():
     for preset in config.PRESETS:  # spheres: the Toyoura curve; polyhedra: sizes over 1.7 (Section 2.4)
         want = "uniform-1.7" if preset.startswith("paper-polyhedra") else "toyoura"
         assert config.resolve(preset=preset)["psd"] == want
+
+
+def test_the_deposition_weight_reaches_the_deposition(monkeypatch):
+    """``deposition_weight`` (Set 2's preset: 1, the settled column weighs p0; otherwise 0.1) is what the
+    deposition scales its enhanced gravity on; a compaction takes none."""
+    from grainlab.experiments import inputs
+    from grainlab.lab import preparation
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake(radius, porosity, p0, law, **options):
+        seen.update(options)
+        raise Stop
+
+    monkeypatch.setattr(preparation, "prepare_deposition", fake)
+    monkeypatch.setattr(preparation, "prepare_isotropic", fake)
+    for cfg, want in (({"preset": "paper-polyhedra-set2", "n": 60}, 1.0),
+                      ({"method": "deposition", "n": 200, "psd": "uniform-1.7"}, 0.1),
+                      ({"method": "deposition", "n": 200, "psd": "uniform-1.7", "deposition_weight": 3.0}, 3.0),
+                      ({"n": 200, "psd": "uniform-1.7"}, None)):
+        seen.clear()
+        with pytest.raises(Stop):
+            inputs.prepare(config.complete(cfg))
+        assert seen.get("weight_ratio") == want, cfg

@@ -60,6 +60,10 @@ def test_expand_grid_seeds_and_runs(tmp_path):
     cfg = experiments.check_inputs(TINY)
     assert sweep.run_id(cfg) == sweep.run_id({**cfg, "checkpoint_every": 5.0})
     assert sweep.run_id(cfg) != sweep.run_id({**cfg, "mu": 0.5})
+    # a parameter added later leaves the digests of the configs that keep its default as they were
+    old = {k: v for k, v in cfg.items() if k != "deposition_weight"}
+    assert sweep.run_id(cfg) == sweep.run_id(old)
+    assert sweep.run_id(cfg) != sweep.run_id({**cfg, "deposition_weight": 1.0})
 
 
 @pytest.mark.parametrize("top, text, message", [

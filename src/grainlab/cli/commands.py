@@ -89,8 +89,8 @@ def _experiment_options(p: argparse.ArgumentParser, names, threads: bool = True)
         _threads_option(p)
 
 
-PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "psd", "shapes", "rounding", "density", "method", "compaction", "porosity", "porosity_measure",
-           "p0", "porosity_tol", "stress_tol", "unbalanced_tol", "seed", "damping")
+PREPARE = ("emod", "kn_ks", "mu", "mu_r", "n", "psd", "shapes", "rounding", "density", "method", "compaction",
+           "deposition_weight", "porosity", "porosity_measure", "p0", "porosity_tol", "stress_tol", "unbalanced_tol", "seed", "damping")
 TRIAXIAL = PREPARE + ("path", "axial_strain", "inertial_number", "record_every", "timestep_safety", "wall_friction",
                       "checkpoint_every", "kinetic_limit")
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from grainlab.lab.packing import COMPACTIONS
-from grainlab.lab.preparation import POROSITY, POROSITY_MEASURES
+from grainlab.lab.preparation import DEPOSITION_WEIGHT, POROSITY, POROSITY_MEASURES
 from grainlab.lab.triaxial import PATHS
 
 
@@ -90,6 +90,8 @@ SCHEMA = {p.name: p for p in (
           "porosity_measure)", **POROSITY),
     Param("compaction", str, "", None, None, "growth", "how method 1 compacts the cloud: growth (radii grow in "
           "place) or walls (the six walls move in at their maximum velocity, Section 2.4)", choices=COMPACTIONS),
+    Param("deposition_weight", float, "", 0.0, 100.0, DEPOSITION_WEIGHT, "method 2: the enhanced gravity of the deposition, as the "
+          "settled column's weight over p0 (Section 2.4)", lo_open=True),
     Param("porosity_measure", str, "", None, None, "global", "which porosity the preparation targets: global n_b "
           "(Eq. 14, the box) or local n_c (Eq. 15, the central measurement sphere)", choices=tuple(POROSITY_MEASURES)),
     Param("p0", float, "Pa", 0.0, None, 400e3, "isotropic consolidation pressure", lo_open=True),
@@ -122,8 +124,11 @@ PRESETS = {
     # docs/polyhedra.md), Set 2 by gravity deposition (A ≈ +0.26)
     "paper-polyhedra-set1": {"emod": 300e6, "kn_ks": 2.0, "mu": 0.8, "mu_r": 0.0, "n": 7490, "psd": "uniform-1.7",
                              "shapes": "toyoura-g1", "rounding": 1e-4, "method": "isotropic", "compaction": "walls"},
+    # Set 2's enhanced gravity: the settled column weighs p0 (the deepest grains carry at most the
+    # consolidation pressure), √10 fewer settling steps than the default 0.1 (docs/polyhedra.md)
     "paper-polyhedra-set2": {"emod": 200e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.0, "n": 7490, "psd": "uniform-1.7",
-                             "shapes": "toyoura-g1", "rounding": 1e-4, "method": "deposition"},
+                             "shapes": "toyoura-g1", "rounding": 1e-4, "method": "deposition",
+                             "deposition_weight": 1.0},
 }
 
 

@@ -76,12 +76,14 @@ def noise_fall(n_of_t: dict) -> float:
 
 def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
           max_tries: int, stress_tol: float, unbalanced_tol: float, what: str,
-          store=None, target_measure: str = "global") -> tuple[Simulation, Preparation]:
+          store=None, target_measure: str = "global", double_first: bool = False) -> tuple[Simulation, Preparation]:
     """Tune the preparation frictions of ``make(mu, mu_r) -> sim`` until the porosity at p0 is within
     ``tol``: one knob t in [0, 2] raises the friction μ up to ``mu_max``, then the rolling friction μr
     up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t. ``target_measure`` names
     the porosity that must hit the target (:data:`POROSITY_MEASURES`). ``store`` (a
-    :class:`grainlab.experiments.checkpoint.TuningStore`) replays the compactions a previous attempt finished."""
+    :class:`grainlab.experiments.checkpoint.TuningStore`) replays the compactions a previous attempt finished.
+    ``double_first``: when the first try is too dense, try twice its friction before the largest (for the
+    deposition, whose tries are long: it saves the try at the largest friction when the target is near)."""
     porosity = check_number("porosity", porosity, **POROSITY)
     if target_measure not in POROSITY_MEASURES:
         raise ValueError(f"porosity_measure = {target_measure!r}: must be one of {', '.join(POROSITY_MEASURES)}")
@@ -121,8 +123,16 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
             raise ValueError(f"porosity = {porosity:g}: too dense for these spheres at p0 = {p0:g} Pa; frictionless "
                              f"{what} gives {known[0.0][1]:.4f}, allowed range [{known[0.0][1] - tol:.4f}, ...]")
     else:
+        # too dense at the start: with ``double_first``, twice the friction next, a narrow bracket when the
+        # target is near (the deposition's common case); the top (most friction, the loosest packing) only
+        # when that is too dense
         lo_mu, hi_mu = start, top
-        if not done() and n_at(top) < porosity - tol:
+        if double_first and not done() and 2.0 * start < top:
+            if n_at(2.0 * start) >= porosity:
+                hi_mu = 2.0 * start
+            else:
+                lo_mu = 2.0 * start
+        if not done() and n_at(hi_mu) < porosity - tol:
             raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; {what} "
                              f"with friction {mu_max:g} and rolling friction {mu_r_max:g} gives "
                              f"{known[top][1]:.4f}, allowed range [..., {known[top][1] + tol:.4f}]")
@@ -168,6 +178,9 @@ def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: Conta
                  "compaction", store, target_measure)
 
 
+DEPOSITION_WEIGHT = 0.1  # the settled column's weight over p0 that the enhanced gravity is scaled on
+
+
 def _deposition_cloud(radius, seed):
     """The random cloud of a deposition and the height the enhanced gravity is scaled on. Its width is that of
     a cloud of spheres of the grains' own volume, :data:`CLOUD_SLENDERNESS` times as tall as wide at
@@ -184,7 +197,8 @@ def _deposition_cloud(radius, seed):
     return parts, lo, hi, 0.3 * float(hi[2] - lo[2]) * (CLOUD_SLENDERNESS / tall)
 
 
-def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio=0.1, max_falls=10.0):
+def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio=DEPOSITION_WEIGHT,
+             max_falls=10.0):
     """Method 2 for one pair of frictions: settle a random cloud under enhanced gravity, bring the top wall down
     onto it, switch gravity off and compress isotropically to p0 with the six walls. The settling may take
     ``max_falls`` times the steps of a fall through the cloud's height (local damping α leaves (1 − α)·g
@@ -217,15 +231,18 @@ def _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight
 def prepare_deposition(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,
                        tol: float = 0.002, mu_max: float = 1.0, mu_r_max: float = 0.5, max_tries: int = 12,
                        stress_tol: float = 0.01, unbalanced_tol: float = 0.01,
-                       store=None, target_measure: str = "global") -> tuple[Simulation, Preparation]:
-    """Method 2: deposition under enhanced gravity, top wall, isotropic compression to p0, with the
-    deposition friction tuned to the target porosity; ``law`` restored, in equilibrium at p0.
-    ``store``: see :func:`_tune`."""
+                       store=None, target_measure: str = "global",
+                       weight_ratio: float = DEPOSITION_WEIGHT) -> tuple[Simulation, Preparation]:
+    """Method 2: deposition under enhanced gravity (the settled column weighs ``weight_ratio`` × p0), top
+    wall, isotropic compression to p0, with the deposition friction tuned to the target porosity; ``law``
+    restored, in equilibrium at p0. ``store``: see :func:`_tune`."""
+    weight_ratio = check_number("deposition_weight", weight_ratio, 0.0, 100.0, lo_open=True)
+
     def make(mu, mu_r):
-        return _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol)
+        return _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio)
 
     return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
-                 "deposition", store, target_measure)
+                 "deposition", store, target_measure, double_first=True)
 
 
 def sample_arrays(sim: Simulation) -> dict:

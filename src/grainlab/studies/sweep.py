@@ -181,9 +181,15 @@ def expand(spec: dict, out) -> list[Job]:
     return jobs
 
 
+# parameters added after run digests were first written: left out of the digest at their default, so that the
+# complete runs of earlier versions keep their digests and are still found
+LATER_PARAMS = {"deposition_weight": config.SCHEMA["deposition_weight"].default}
+
+
 def run_id(cfg: dict, lab: str | None = None) -> str:
     """Digest of what a run's result depends on: its resolved config (not how often it checkpoints) and lab file."""
-    key = {k: v for k, v in sorted(cfg.items()) if k != "checkpoint_every"}
+    key = {k: v for k, v in sorted(cfg.items())
+           if k != "checkpoint_every" and not (k in LATER_PARAMS and v == LATER_PARAMS[k])}
     text = json.dumps({"config": key, "lab": lab}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:10]
 
