@@ -74,6 +74,16 @@ def noise_fall(n_of_t: dict) -> float:
     return fall
 
 
+def _not_reached(porosity, tol, max_tries, tries, n_of_t) -> RuntimeError:
+    """The error of a tuning that ran out of tries, with the noise of n(μ) when that is the reason."""
+    fall = noise_fall(n_of_t)
+    why = (f"; n is not monotonic in the friction at this size: it falls by up to {fall:.4f} as the friction "
+           f"grows, more than the tolerance: use more grains or a tolerance of at least {fall:.3f}"
+           if fall > tol else "")
+    return RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} tries: "
+                        f"(μ, μr, n) = {[(round(a, 4), round(b, 4), round(c, 4)) for a, b, c, _ in tries]}{why}")
+
+
 def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
           max_tries: int, stress_tol: float, unbalanced_tol: float, what: str,
           store=None, target_measure: str = "global", double_first: bool = False) -> tuple[Simulation, Preparation]:
@@ -146,13 +156,7 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
         else:
             hi_mu = mid
     if not done():
-        fall = noise_fall({t: v[1] for t, v in known.items()})
-        why = (f"; n is not monotonic in the friction at this size: it falls by up to {fall:.4f} as the friction "
-               f"grows, more than the tolerance: use more grains or a tolerance of at least {fall:.3f}"
-               if fall > tol else "")
-        raise RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} tries: "
-                           f"(μ, μr, n) = {[(round(a, 4), round(b, 4), round(c, 4)) for a, b, c, _ in prep.tries]}"
-                           f"{why}")
+        raise _not_reached(porosity, tol, max_tries, prep.tries, {t: v[1] for t, v in known.items()})
     best = min(known, key=lambda t: abs(known[t][1] - porosity))
     prep.mu_compaction, prep.mu_r_compaction = _frictions(best, mu_max, mu_r_max)
     sim = known[best][0]
