@@ -29,8 +29,13 @@ EV_TOL = 1e-3  # εv at the target strain within 0.1 % (absolute strain) of the 
 def _run(sample, preset, p0, rate, strain, out, extra):
     folder = out / f"I-{rate:g}"
     summary = folder / "summary.json"
-    if summary.exists() and json.loads(summary.read_text()).get("status") == "complete":
-        return folder
+    if summary.exists():  # reused only if it is this run, complete
+        s = json.loads(summary.read_text())
+        inp = s.get("inputs", {})
+        if (s.get("status") == "complete" and inp.get("preset") == preset and inp.get("p0") == p0
+                and inp.get("inertial_number") == rate and inp.get("axial_strain") == strain
+                and (s.get("sample") or {}).get("file") == str(sample) and not extra):
+            return folder
     cmd = [sys.executable, "-m", "grainlab", "triaxial", "--preset", preset, "--sample", str(sample), "--p0", str(p0),
            "--inertial-number", str(rate), "--axial-strain", str(strain), "--threads", "1", "--out", str(folder),
            "--overwrite", *extra]
@@ -39,7 +44,7 @@ def _run(sample, preset, p0, rate, strain, out, extra):
     return folder
 
 
-def row_of(folder: Path, strain: float) -> dict:
+def row_of(folder: Path) -> dict:
     s = json.loads((folder / "summary.json").read_text())
     return {"inertial_number": s["inputs"]["inertial_number"], "peak_q_kPa": s["peak"]["q_kPa"],
             "peak_q_axial_strain": s["peak"]["axial_strain"], "peak_phi_deg": s["peak"]["friction_angle_deg"],
@@ -84,7 +89,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     with ThreadPoolExecutor(a.parallel) as pool:
         folders = list(pool.map(lambda r: _run(a.sample, a.preset, a.p0, r, a.axial_strain, out, a.extra), rates))
-    rows = compare(sorted((row_of(f, a.axial_strain) for f in folders), key=lambda r: -r["inertial_number"]),
+    rows = compare(sorted((row_of(f) for f in folders), key=lambda r: -r["inertial_number"]),
                    a.reference)
     res = {"benchmark": "rate_study", "sample": a.sample, "preset": a.preset, "p0": a.p0,
            "axial_strain": a.axial_strain, "reference": a.reference, "q_tol": Q_TOL, "ev_tol": EV_TOL,

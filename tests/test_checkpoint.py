@@ -184,7 +184,7 @@ def test_a_tuning_store_replays_finished_compactions_exactly(tmp_path):
 
 
 def test_a_checkpoint_of_before_the_facet_cache_gets_empty_facet_columns():
-    """grainlab 0.4's checkpoints hold 2 hint columns per polyhedral pair row (the support vertices); on
+    """grainlab 0.5's checkpoints hold 2 hint columns per polyhedral pair row (the support vertices); on
     restore the facet columns are added empty (−1), so the next query starts from the support hints alone."""
     from grainlab.engine.contacts import HINT_COLS, ContactStore
 

@@ -283,3 +283,9 @@ def test_the_deposition_weight_reaches_the_deposition(monkeypatch):
         with pytest.raises(Stop):
             inputs.prepare(config.complete(cfg))
         assert seen.get("weight_ratio") == want, cfg
+    # the config of a run started before the parameter existed (resumed): the default
+    old = {k: v for k, v in config.complete({"method": "deposition", "n": 200, "psd": "uniform-1.7"}).items()
+           if k != "deposition_weight"}
+    with pytest.raises(Stop):
+        inputs.prepare(old)
+    assert seen["weight_ratio"] == 0.1

@@ -100,7 +100,7 @@ def snapshot(run, driver: dict) -> tuple[dict, dict]:
 
 
 def _widen_hints(c: ContactStore) -> None:
-    """A checkpoint of before the facet cache (grainlab 0.4) holds 2 hint columns: the facet columns are
+    """A checkpoint of before the facet cache (grainlab 0.5) holds 2 hint columns: the facet columns are
     added empty (−1), which the next query fills."""
     if c.hint is not None and c.hint.ndim == 2 and c.hint.shape[1] < HINT_COLS:
         pad = np.full((c.hint.shape[0], HINT_COLS - c.hint.shape[1]), -1, np.int64)

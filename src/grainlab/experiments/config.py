@@ -124,8 +124,9 @@ PRESETS = {
     # docs/polyhedra.md), Set 2 by gravity deposition (A ≈ +0.26)
     "paper-polyhedra-set1": {"emod": 300e6, "kn_ks": 2.0, "mu": 0.8, "mu_r": 0.0, "n": 7490, "psd": "uniform-1.7",
                              "shapes": "toyoura-g1", "rounding": 1e-4, "method": "isotropic", "compaction": "walls"},
-    # Set 2's enhanced gravity: the settled column weighs p0 (the deepest grains carry at most the
-    # consolidation pressure), √10 fewer settling steps than the default 0.1 (docs/polyhedra.md)
+    # Set 2's enhanced gravity scaled so that the settled column weighs about p0 (on an estimate of its
+    # height): the deepest grains carry about the consolidation pressure; √10 fewer settling steps than
+    # the default 0.1 (docs/polyhedra.md)
     "paper-polyhedra-set2": {"emod": 200e6, "kn_ks": 3.0, "mu": 0.6, "mu_r": 0.0, "n": 7490, "psd": "uniform-1.7",
                              "shapes": "toyoura-g1", "rounding": 1e-4, "method": "deposition",
                              "deposition_weight": 1.0},

@@ -158,7 +158,7 @@ def prepare(cfg: dict, store=None):
     """Method 1 (isotropic) or 2 (deposition) of Section 2.4 at the configured porosity and p0, scaled to
     the paper's 200 × 200 × 300 mm box. ``store``: a :class:`grainlab.experiments.checkpoint.TuningStore`."""
     options = ({"compaction": cfg["compaction"]} if cfg["method"] == "isotropic"
-               else {"weight_ratio": cfg["deposition_weight"]})
+               else {"weight_ratio": cfg.get("deposition_weight", preparation.DEPOSITION_WEIGHT)})  # older run.json: none
     method = preparation.prepare_isotropic if cfg["method"] == "isotropic" else preparation.prepare_deposition
     if is_polyhedral(cfg):
         options["mu_r_max"] = 0.0  # no rolling resistance to tune (Section 2.2)

@@ -99,7 +99,7 @@ support of D along its normal (climbs from T's first vertex pair) for the upper 
 certificate (``warm._recertified``, ``warm._certify``): no contact-face search, no GJK. Only when that fails
 (the contact moved to another facet of D, or came within its depth of an edge of it) does the warm path
 above run. The vertex pairs are only a seed, the certificate is computed afresh: a stale, foreign or
-out-of-range facet gives the answer core_query gives without it. Measured on the 1 000-grain bench packing
+out-of-range facet gives an answer certified to the same tolerance as core_query's. Measured on the 1 000-grain bench packing
 (benchmarks/narrowphase_packing.py, one thread): 3 181 of 3 403 penetrating queries answered from their
 facet, 0.61 µs per penetrating query against 1.30 µs without the facet, the same depths to 2e-16·L.
 
