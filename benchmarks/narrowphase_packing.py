@@ -206,6 +206,28 @@ def _interaction_with(gjk_path, tmp):
     return _module(str(path))
 
 
+def pair_kernel_call(mod, sim, gap=None, walls=True):
+    """One call of ``mod.polyhedron_forces`` on ``sim``'s state, on copies of everything it writes (so that
+    every call does the same next step): (CPU seconds of this thread, the overlaps it wrote). ``gap``: the
+    gap bounds to start from instead of the store's; ``walls=False``: no wall rows."""
+    from grainlab.engine.simulation import NARROW_TOL
+
+    p, c, law, sh, w = sim.particles, sim.contacts, sim.law, sim.shapes, sim.walls
+    nrm, hint, fs = c.nrm.copy(), c.hint.copy(), c.fs.copy()
+    g = (c.gap if gap is None else gap).copy()
+    ws = c.wall_start if walls else np.zeros_like(c.wall_start)
+    f, tj, cc, ov, cn = c.f.copy(), c.tj.copy(), c.c.copy(), c.ov.copy(), c.cn.copy()
+    wfs, whint = c.wfs.copy(), c.whint.copy()
+    force, torque = p.force.copy(), p.torque.copy()
+    t0 = time.thread_time()
+    mod.polyhedron_forces(p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, p.mass, sim.gravity, sh.verts,
+                          sh.vstart, sh.nstart, sh.nbr, sh.rounding, c.pj, c.row_start, fs, c.mom.copy(), f, tj, cc,
+                          nrm, hint, g, ov, cn, ws, c.ww, wfs, c.wmom.copy(), c.wf.copy(), c.wc.copy(), c.wkn.copy(),
+                          whint, c.wov.copy(), w.point, w.normal, w.vel, w.mu, law.emod, law.kn_ks, law.mu, sim.dt,
+                          sim.max_overlap, NARROW_TOL, force, torque)
+    return time.thread_time() - t0, ov
+
+
 def kernel_times(sample, steps, repeat, baseline=None, tmp="/tmp"):
     """ms per call of interaction.polyhedron_forces (pairs and walls) on the packing's state (the warm-start caches and
     the shear history restored before each call, so that every call does the same next step), one thread,
@@ -215,30 +237,17 @@ def kernel_times(sample, steps, repeat, baseline=None, tmp="/tmp"):
 
     import grainlab.engine.simulation as simulation
     from grainlab.engine import interaction
-    from grainlab.engine.simulation import NARROW_TOL
 
     numba.set_num_threads(1)
     sim = _simulation(sample)
     sim.run(steps)
-    p, c, law, sh = sim.particles, sim.contacts, sim.law, sim.shapes
+    c = sim.contacts
     mods = {"current": interaction}
     if baseline:
         mods["baseline"] = _interaction_with(baseline, tmp)
 
-    w = sim.walls
-
     def call(mod):
-        nrm, hint, gap, fs = c.nrm.copy(), c.hint.copy(), c.gap.copy(), c.fs.copy()
-        f, tj, cc, ov, cn = c.f.copy(), c.tj.copy(), c.c.copy(), c.ov.copy(), c.cn.copy()
-        wfs, whint = c.wfs.copy(), c.whint.copy()
-        force, torque = p.force.copy(), p.torque.copy()
-        t0 = time.thread_time()
-        mod.polyhedron_forces(p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, p.mass, sim.gravity,
-                              sh.verts, sh.vstart, sh.nstart, sh.nbr, sh.rounding, c.pj, c.row_start, fs, c.mom, f,
-                              tj, cc, nrm, hint, gap, ov, cn, c.wall_start, c.ww, wfs, c.wmom.copy(), c.wf.copy(),
-                              c.wc.copy(), c.wkn.copy(), whint, c.wov.copy(), w.point, w.normal, w.vel, w.mu,
-                              law.emod, law.kn_ks, law.mu, sim.dt, sim.max_overlap, NARROW_TOL, force, torque)
-        return time.thread_time() - t0, ov
+        return pair_kernel_call(mod, sim)
 
     for mod in mods.values():
         call(mod)

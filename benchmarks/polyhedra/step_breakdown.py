@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numba
@@ -34,27 +33,11 @@ import narrowphase_packing as npk  # noqa: E402
 
 
 def _kernel(sim, repeat, gap=None, walls=True):
+    """µs of the pair kernel on sim's state, best of ``repeat`` (narrowphase_packing.pair_kernel_call)."""
     from grainlab.engine import interaction
-    from grainlab.engine.simulation import NARROW_TOL
 
-    p, c, law, sh, w = sim.particles, sim.contacts, sim.law, sim.shapes, sim.walls
-    best = np.inf
-    for _ in range(repeat + 1):
-        nrm, hint, fs = c.nrm.copy(), c.hint.copy(), c.fs.copy()
-        g = (c.gap if gap is None else gap).copy()
-        ws = c.wall_start if walls else np.zeros_like(c.wall_start)
-        f, tj, cc, ov, cn = c.f.copy(), c.tj.copy(), c.c.copy(), c.ov.copy(), c.cn.copy()
-        wfs, whint = c.wfs.copy(), c.whint.copy()
-        force, torque = p.force.copy(), p.torque.copy()
-        t0 = time.thread_time()
-        interaction.polyhedron_forces(p.pos, p.vel, p.omega, p.quat, p.radius, p.size, p.shape, p.mass, sim.gravity,
-                                      sh.verts, sh.vstart, sh.nstart, sh.nbr, sh.rounding, c.pj, c.row_start, fs,
-                                      c.mom, f, tj, cc, nrm, hint, g, ov, cn, ws, c.ww, wfs, c.wmom.copy(),
-                                      c.wf.copy(), c.wc.copy(), c.wkn.copy(), whint, c.wov.copy(), w.point, w.normal,
-                                      w.vel, w.mu, law.emod, law.kn_ks, law.mu, sim.dt, sim.max_overlap, NARROW_TOL,
-                                      force, torque)
-        best = min(best, time.thread_time() - t0)
-    return best * 1e6
+    npk.pair_kernel_call(interaction, sim, gap, walls)  # loaded and warm
+    return min(npk.pair_kernel_call(interaction, sim, gap, walls)[0] for _ in range(repeat)) * 1e6
 
 
 def main(argv=None):
