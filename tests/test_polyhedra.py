@@ -152,3 +152,57 @@ def test_bad_polyhedral_input_exits_2_with_one_line(args, text, tmp_path, capsys
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert len(err.splitlines()) == 1 and text in err, err
+
+
+def _linearised_network(sim):
+    """Stiffness K and mass M [6n, 6n] of the sample's touching contacts, linearised about the current state:
+    each contact a spring Kn along its normal and Ks along two tangents (Eqs. 1, 3), at its contact point."""
+    from grainlab.engine.law import pair_stiffness, wall_stiffness
+    from grainlab.engine.quaternion import rotation_matrices
+
+    p, c, w, law = sim.particles, sim.contacts, sim.walls, sim.law
+    n = p.n
+    K = np.zeros((6 * n, 6 * n))
+
+    def spring(k_n, k_s, normal, arms):
+        t1 = np.cross(normal, [1.0, 0, 0] if abs(normal[0]) < 0.9 else [0, 1.0, 0])
+        t1 /= np.linalg.norm(t1)
+        for k, d in ((k_n, normal), (k_s, t1), (k_s, np.cross(normal, t1))):
+            u = np.zeros(6 * n)
+            for body, sign, arm in arms:
+                u[6 * body:6 * body + 3] = sign * d
+                u[6 * body + 3:6 * body + 6] = sign * np.cross(arm, d)
+            K[:] += k * np.outer(u, u)
+
+    for k in np.nonzero(c.ov > 0.0)[0]:
+        i, j = c.pi[k], c.pj[k]
+        kn, ks, _, _ = pair_stiffness(law.emod, law.kn_ks, p.size[i], p.size[j])
+        spring(kn, ks, c.cn[k], [(i, 1.0, c.c[k] - p.pos[i]), (j, -1.0, c.c[k] - p.pos[j])])
+    for k in np.nonzero(c.wov > 0.0)[0]:
+        b = c.wp[k]
+        kn, ks, _, _ = wall_stiffness(law.emod, law.kn_ks, p.size[b])
+        spring(kn, ks, w.normal[c.ww[k]], [(b, 1.0, c.wc[k] - p.pos[b])])
+    M = np.zeros((6 * n, 6 * n))
+    rot = rotation_matrices(p.quat)
+    for b in range(n):
+        M[6 * b:6 * b + 3, 6 * b:6 * b + 3] = p.mass[b] * p.mass_scale[b] * np.eye(3)
+        M[6 * b + 3:6 * b + 6, 6 * b + 3:6 * b + 6] = rot[b] @ np.diag(p.inertia[b] * p.mass_scale[b]) @ rot[b].T
+    return K, M
+
+
+def test_the_polyhedral_time_step_keeps_its_margin_on_the_stiffest_mode_of_a_sample(sample):
+    """Leapfrog is stable for dt < 2/ω_max, ω_max² the largest eigenvalue of (K, M) of the contact network.
+    The estimate (safety 1) must keep its stated margin √2 below it on the sample's own contacts. It counts
+    every listed pair, touching or not, at the worst lever arm: here the limiting body lists 28 pairs and
+    touches 6, so it may lie sqrt(28/6) ≈ 2.2 further below; 0.25 allows that and 1.3 more, and fails the
+    estimate before this one (the smallest inertia with the bounding radius: 0.19)."""
+    import scipy.linalg
+
+    arrays, meta = results.load_sample(sample)
+    sim = preparation.sample_simulation(arrays, experiments.law_of(meta["config"]))
+    sim.step()  # contact points and normals of the current state
+    K, M = _linearised_network(sim)
+    assert int((sim.contacts.ov > 0).sum()) > sim.particles.n  # a loaded network, not a few stray contacts
+    w_max = float(np.sqrt(scipy.linalg.eigh(K, M, eigvals_only=True).max()))
+    ratio = sim.critical_timestep() * w_max
+    assert 0.25 < ratio <= 2.0 / 2**0.5, ratio

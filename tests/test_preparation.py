@@ -202,3 +202,28 @@ def test_compaction_by_the_walls_keeps_the_sizes_and_reaches_p0():
     assert np.all(measure.box_extent(sim.walls) < 0.9 * (hi - lo))  # the walls moved in
     with pytest.raises(ValueError, match="compaction = 'shake': must be one of growth, walls"):
         packing.compact(parts, lo, hi, LAW, 100e3, by="shake")
+
+
+def _tuned(monkeypatch, n_of_mu, long_tries, target=0.4016):
+    """The tries of preparation._tune on a stand-in preparation whose settled porosity is n_of_mu(μ)."""
+    from types import SimpleNamespace
+
+    monkeypatch.setitem(preparation.POROSITY_MEASURES, "global", lambda sim: sim.n)
+    monkeypatch.setattr(packing, "equilibrate", lambda *a: 0)
+    law = gl.ContactLaw(emod=200e6, kn_ks=3.0, mu=0.6, mu_r=0.0)
+    _, prep = preparation._tune(lambda mu, mu_r: SimpleNamespace(n=n_of_mu(mu), step_count=100, law=None), target,
+                                200e3, law, 0.002, 1.0, 0.0, 12, 0.01, 0.01, "deposition", long_tries=long_tries)
+    return [round(t[0], 4) for t in prep.tries]
+
+
+def test_the_deposition_tuning_interpolates_in_ln_mu(monkeypatch):
+    """Set 2's four depositions at N = 1 000 (docs/polyhedra.md): μ 0.1, 0.2, 0.139, 0.120 settled at
+    n_b 0.3926, 0.4246, 0.4095, 0.4006, close to linear in ln μ (slopes 0.051, 0.042, 0.044 per unit of ln μ)
+    and not in μ (0.43, 0.25, 0.40). Through those points, the deposition's tuning (long tries) needs three
+    tries: 0.1, 0.2, then 0.1·2^0.281 = 0.1215 at n_b 0.4012; the compaction's (linear in μ, pulled to the
+    midpoint) keeps its tries: 0.1, 1.0, ..."""
+    pts = np.array([[0.1, 0.3926], [0.1201, 0.4006], [0.139, 0.4095], [0.2, 0.4246], [1.0, 0.47]])
+    n_of_mu = lambda mu: float(np.interp(np.log(mu), np.log(pts[:, 0]), pts[:, 1]))  # noqa: E731
+    assert _tuned(monkeypatch, n_of_mu, True) == [0.1, 0.2, 0.1215]
+    linear = _tuned(monkeypatch, n_of_mu, False)
+    assert linear[:2] == [0.1, 1.0] and len(linear) > 3

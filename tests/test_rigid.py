@@ -231,3 +231,34 @@ def test_small_angle_cos_sin_are_correct_to_rounding():
         c, s = cos_sin(float(t))
         assert abs(c - math.cos(t)) <= math.ulp(math.cos(t)), t
         assert abs(s - math.sin(t)) <= math.ulp(math.sin(t)), t
+
+
+def test_the_rotation_factor_is_the_worst_contact_point_of_the_rounded_body():
+    """λ of integrator.rotation_factors: for a 2 × 2 × 2 cube with a negligible rounding, the corner (1, 1, 1) with
+    Î = 2/3 gives A = 3·1 − 11ᵀ, eigenvalues 3, 3, 0, so λ = 4.5 exactly; for the Toyoura shapes, no point
+    of the rounded body (random points of the core shifted by up to ρ) and no direction exceeds it, and a
+    vertex reaches it within the rounding's share."""
+    import scipy.linalg
+    from grainlab.engine.integrator import rotation_factors
+    from grainlab.shapes import toyoura
+
+    cube = ShapeTable.of([_box(2.0, 2.0, 2.0, rounding=1e-12)])  # the rounding's share: 1e-11 of λ at most
+    assert rotation_factors(cube)[0] == pytest.approx(4.5, rel=1e-10)
+    table = ShapeTable.of(toyoura.group(1) + toyoura.group(2))
+    lam = rotation_factors(table)
+    rng = np.random.default_rng(5)
+    for s in range(table.n):
+        v = table.verts[table.vstart[s]:table.vstart[s + 1]]
+        inv = np.diag(table.volume[s] / table.inertia[s])
+        rho = table.rounding[s]
+        w = rng.dirichlet(np.full(v.shape[0], 0.05), 2000)
+        e = rng.normal(size=(2000, 3))
+        x = w @ v + rho * rng.random((2000, 1)) * e / np.linalg.norm(e, axis=1, keepdims=True)
+        worst = max(scipy.linalg.eigh(np.dot(y, y) * np.eye(3) - np.outer(y, y), np.linalg.inv(inv),
+                                      eigvals_only=True).max() for y in np.vstack([x, v]))
+        assert worst <= lam[s] * (1 + 1e-12)
+        assert worst >= lam[s] * (1 - 4 * rho)  # the rounding adds at most 2ρ|x| + ρ² to A
+        d = rng.normal(size=(5000, 3))  # |d × x|² / (d·Î·d) ≤ λ for every direction too
+        ratio = np.linalg.norm(np.cross(d, v[:, None, :]), axis=2) ** 2 / np.einsum("ij,jk,ik->i", d,
+                                                                                   np.linalg.inv(inv), d)
+        assert ratio.max() <= lam[s] * (1 + 1e-12)

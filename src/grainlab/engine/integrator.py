@@ -149,7 +149,7 @@ def advance_rigid(pos, vel, omega, angmom, quat, force, torque, mass, inertia, m
 
 
 @njit(cache=True)
-def _body_timesteps(size, radius, kind, mass, mass_scale, inertia, pi, pj, wp, emod, kn_ks):
+def _body_timesteps(size, radius, kind, mass, mass_scale, inertia, spin, pi, pj, wp, emod, kn_ks):
     """:func:`body_timesteps` on the arrays."""
     n = size.shape[0]
     rigid = False
@@ -163,13 +163,13 @@ def _body_timesteps(size, radius, kind, mass, mass_scale, inertia, pi, pj, wp, e
         kn, ks, krr, rm = pair_stiffness(emod, kn_ks, size[i], size[j])
         kt[i] += max(kn, ks)
         kt[j] += max(kn, ks)
-        kr[i] += max(kn, ks) * radius[i] ** 2 if rigid else ks * radius[i] ** 2 + krr
-        kr[j] += max(kn, ks) * radius[j] ** 2 if rigid else ks * radius[j] ** 2 + krr
+        kr[i] += ks * radius[i] ** 2 + krr
+        kr[j] += ks * radius[j] ** 2 + krr
     for k in range(wp.shape[0]):
         p = wp[k]
         kn, ks, krr, rm = wall_stiffness(emod, kn_ks, size[p])
         kt[p] += max(kn, ks)
-        kr[p] += max(kn, ks) * radius[p] ** 2 if rigid else ks * radius[p] ** 2 + krr
+        kr[p] += ks * radius[p] ** 2 + krr
     out = np.empty(n)
     for p in range(n):
         if kt[p] == 0.0:  # no neighbour: one contact with an equal sphere (Eq. 3 with R1 = R2 = r)
@@ -177,9 +177,14 @@ def _body_timesteps(size, radius, kind, mass, mass_scale, inertia, pi, pj, wp, e
             kn = emod * math.pi * r / 2.0
             ks = kn / kn_ks
             kt[p] = max(kn, ks)
-            kr[p] = max(kn, ks) * radius[p] ** 2 if rigid else ks * r**2 + ks * (r / 2.0) ** 2
+            kr[p] = ks * r**2 + ks * (r / 2.0) ** 2
         i_min = _nan_min(_nan_min(inertia[p, 0], inertia[p, 1]), inertia[p, 2])
-        out[p] = _nan_min(math.sqrt(mass[p] * mass_scale[p] / kt[p]), math.sqrt(i_min * mass_scale[p] / kr[p]))
+        if i_min != i_min:
+            out[p] = math.nan
+        elif rigid:  # every contact at the body's worst point: ω² ≤ Σ max(Kn, Ks) · (1 + λ) / m
+            out[p] = math.sqrt(mass[p] * mass_scale[p] / (kt[p] * spin[p]))
+        else:
+            out[p] = _nan_min(math.sqrt(mass[p] * mass_scale[p] / kt[p]), math.sqrt(i_min * mass_scale[p] / kr[p]))
     return out
 
 
@@ -189,22 +194,51 @@ def _nan_min(a, b):
     return a if a < b or a != a else b
 
 
-def body_timesteps(particles, contacts, law) -> np.ndarray:
-    """PFC-style estimate sqrt(s·m_i / k_i) per body [n] (s), the smaller of translation and rotation.
+def body_timesteps(particles, contacts, law, shapes=None) -> np.ndarray:
+    """PFC-style estimate sqrt(s·m_i / k_i) per body [n] (s).
 
     k_i sums max(Kn, Ks) over the body's neighbour pairs, touching or not (every contact it can make
-    before the next rebuild), with Kn from the volume-equivalent radii (Eq. 3); the rotational
-    stiffness sums Ks·R² + Kr for spheres and max(Kn, Ks)·R² for other bodies (a contact anywhere up to
-    the bounding radius R loading the rotation). A body without any counts one contact with an equal
-    sphere, which bounds its free flight. Leapfrog is stable for dt < sqrt(2 m / k) on a single
-    contact, so the estimate carries a margin of √2 before any safety factor. Non-spheres: the
-    smallest principal inertia.
+    before the next rebuild), with Kn from the volume-equivalent radii (Eq. 3). Spheres: the smaller of
+    translation and rotation, whose stiffness sums Ks·R² + Kr. Other rigid bodies (and the spheres
+    beside them): translation and rotation together, sqrt(s·m / (k·(1 + λ))) with λ of
+    :func:`rotation_factors` (``shapes``), which bounds ω² of every contact anywhere on the rounded body.
+    A body without any counts one contact with an equal sphere, which bounds its free flight. Leapfrog is
+    stable for dt < sqrt(2 m / k) on a single contact between two such bodies, so the estimate carries a
+    margin of √2 before any safety factor.
     """
     p = particles
-    return _body_timesteps(p.size, p.radius, p.kind, p.mass, p.mass_scale, p.inertia, contacts.pi, contacts.pj,
-                           contacts.wp, law.emod, law.kn_ks)
+    spin = np.ones(p.n)
+    rigid = p.kind != SPHERE
+    if rigid.any():
+        if shapes is None:
+            raise ValueError("shapes: the time step of polyhedra needs their shape table")
+        spin[rigid] = 1.0 + rotation_factors(shapes)[p.shape[rigid]]
+        sph = ~rigid  # solid spheres: λ = m R² / I = 5/2
+        spin[sph] = 1.0 + p.mass[sph] * p.radius[sph] ** 2 / p.inertia[sph].min(axis=1)
+    return _body_timesteps(p.size, p.radius, p.kind, p.mass, p.mass_scale, p.inertia, spin, contacts.pi,
+                           contacts.pj, contacts.wp, law.emod, law.kn_ks)
 
 
-def critical_timestep(particles, contacts, law) -> float:
+def rotation_factors(shapes) -> np.ndarray:
+    """λ per shape [k]: the largest eigenvalue of Î^{-1/2} A(x) Î^{-1/2} over the points x of the rounded
+    body, with Î the principal inertia per unit mass and A(x) = |x|²·1 − x xᵀ.
+
+    A contact at x with stiffness k in every direction adds k·[1; [x]×]ᵀ[1; [x]×] to the body's
+    stiffness, whose largest ω² is (k/m)·(1 + λ(x)). w·A(x)·w = |w × x|² is convex in x, so the maximum is at
+    a vertex of the core; the rounding ρ adds at most (2ρ|x| + ρ²)·1 to A. Scale-free (Î and A scale as
+    size²), so one number per shape.
+    """
+    out = np.zeros(shapes.n)
+    for s in range(shapes.n):
+        v = shapes.verts[shapes.vstart[s]:shapes.vstart[s + 1]]
+        rho = shapes.rounding[s]
+        r2 = np.einsum("ij,ij->i", v, v)
+        a = (r2 + 2.0 * rho * np.sqrt(r2) + rho**2)[:, None, None] * np.eye(3) - v[:, :, None] * v[:, None, :]
+        d = 1.0 / np.sqrt(shapes.inertia[s] / shapes.volume[s])
+        out[s] = np.linalg.eigvalsh(a * d[None, :, None] * d[None, None, :]).max()
+    return out
+
+
+def critical_timestep(particles, contacts, law, shapes=None) -> float:
     """The smallest of :func:`body_timesteps`, s."""
-    return float(body_timesteps(particles, contacts, law).min()) if particles.n else math.inf
+    return float(body_timesteps(particles, contacts, law, shapes).min()) if particles.n else math.inf

@@ -175,10 +175,10 @@ class Simulation:
 
     def critical_timestep(self) -> float:
         """Critical time step estimate for the current contacts, s (see :func:`integrator.body_timesteps`)."""
-        return critical_timestep(self.particles, self.contacts, self.law)
+        return critical_timestep(self.particles, self.contacts, self.law, self.shapes)
 
     def _body_timesteps(self) -> np.ndarray:
-        return body_timesteps(self.particles, self.contacts, self.law)
+        return body_timesteps(self.particles, self.contacts, self.law, self.shapes)
 
     def scale_density(self, dt: float) -> None:
         """Density scaling for quasi-static runs: from now on, step with ``dt`` and raise each body's

@@ -84,16 +84,28 @@ def _not_reached(porosity, tol, max_tries, tries, n_of_t) -> RuntimeError:
                         f"(μ, μr, n) = {[(round(a, 4), round(b, 4), round(c, 4)) for a, b, c, _ in tries]}{why}")
 
 
+def _interpolated(lo, hi, n_lo, n_hi, porosity, in_log, pulled):
+    """The next try inside the bracket [lo, hi] of the knob: regula falsi (in ln t with ``in_log``), pulled
+    halfway to the midpoint so that noise in n(μ) cannot stall it (always, unless in ln t and not ``pulled``)."""
+    frac = (porosity - n_lo) / (n_hi - n_lo) if n_hi != n_lo else 0.5
+    frac = min(max(frac, 0.0), 1.0)
+    if in_log:
+        return lo * (hi / lo) ** (0.5 * (frac + 0.5) if pulled else frac)
+    return lo + (hi - lo) * 0.5 * (frac + 0.5)
+
+
 def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
           max_tries: int, stress_tol: float, unbalanced_tol: float, what: str,
-          store=None, target_measure: str = "global", double_first: bool = False) -> tuple[Simulation, Preparation]:
+          store=None, target_measure: str = "global", long_tries: bool = False) -> tuple[Simulation, Preparation]:
     """Tune the preparation frictions of ``make(mu, mu_r) -> sim`` until the porosity at p0 is within
     ``tol``: one knob t in [0, 2] raises the friction μ up to ``mu_max``, then the rolling friction μr
     up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t. ``target_measure`` names
     the porosity that must hit the target (:data:`POROSITY_MEASURES`). ``store`` (a
     :class:`grainlab.experiments.checkpoint.TuningStore`) replays the compactions a previous attempt finished.
-    ``double_first``: when the first try is too dense, try twice its friction before the largest (for the
-    deposition, whose tries are long: it saves the try at the largest friction when the target is near)."""
+    ``long_tries`` (the deposition, whose tries are long): when the first try is too dense, try twice its
+    friction before the largest (it saves the try at the largest friction when the target is near), and
+    interpolate in ln t, where the settled porosity is closer to linear, the first time without the pull
+    to the midpoint (measured: docs/polyhedra.md, "Set 2's tuning")."""
     porosity = check_number("porosity", porosity, **POROSITY)
     if target_measure not in POROSITY_MEASURES:
         raise ValueError(f"porosity_measure = {target_measure!r}: must be one of {', '.join(POROSITY_MEASURES)}")
@@ -133,11 +145,11 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
             raise ValueError(f"porosity = {porosity:g}: too dense for these spheres at p0 = {p0:g} Pa; frictionless "
                              f"{what} gives {known[0.0][1]:.4f}, allowed range [{known[0.0][1] - tol:.4f}, ...]")
     else:
-        # too dense at the start: with ``double_first``, twice the friction next, a narrow bracket when the
+        # too dense at the start: with ``long_tries``, twice the friction next, a narrow bracket when the
         # target is near (the deposition's common case); the top (most friction, the loosest packing) only
         # when that is too dense
         lo_mu, hi_mu = start, top
-        if double_first and not done() and 2.0 * start < top:
+        if long_tries and not done() and 2.0 * start < top:
             if n_at(2.0 * start) >= porosity:
                 hi_mu = 2.0 * start
             else:
@@ -146,11 +158,10 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
             raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; {what} "
                              f"with friction {mu_max:g} and rolling friction {mu_r_max:g} gives "
                              f"{known[top][1]:.4f}, allowed range [..., {known[top][1] + tol:.4f}]")
+    pulled = not long_tries
     while not done() and len(prep.tries) < max_tries:
-        n_lo, n_hi = n_at(lo_mu), n_at(hi_mu)
-        # regula falsi, pulled halfway to the midpoint so that noise in n(μ) cannot stall it
-        frac = (porosity - n_lo) / (n_hi - n_lo) if n_hi != n_lo else 0.5
-        mid = lo_mu + (hi_mu - lo_mu) * 0.5 * (min(max(frac, 0.0), 1.0) + 0.5)
+        mid = _interpolated(lo_mu, hi_mu, n_at(lo_mu), n_at(hi_mu), porosity, long_tries and lo_mu > 0.0, pulled)
+        pulled = True
         if n_at(mid) < porosity:
             lo_mu = mid
         else:
@@ -246,7 +257,7 @@ def prepare_deposition(radius: np.ndarray, porosity: float, p0: float, law: Cont
         return _deposit(radius, seed, law, mu, mu_r, p0, stress_tol, unbalanced_tol, weight_ratio)
 
     return _tune(make, porosity, p0, law, tol, mu_max, mu_r_max, max_tries, stress_tol, unbalanced_tol,
-                 "deposition", store, target_measure, double_first=True)
+                 "deposition", store, target_measure, long_tries=True)
 
 
 def sample_arrays(sim: Simulation) -> dict:

@@ -207,6 +207,8 @@ def main(sizes, steps: int, threads: int | None, seed: int, export: str | None =
             res["sphere_porosity"] = ref["porosity"]
             res["sphere_compile_s"] = sphere_compile_s
             res["polyhedron_over_sphere"] = res["seconds_per_step"] / ref["seconds_per_step"]
+            res["sphere_dt"] = ref["dt"]  # the same simulated time costs this many sphere seconds:
+            res["polyhedron_over_sphere_per_simulated_s"] = res["polyhedron_over_sphere"] * ref["dt"] / res["dt"]
         print(json.dumps(res), flush=True)
         out.append(res)
     return out
