@@ -192,10 +192,11 @@ def _linearised_network(sim):
 
 def test_the_polyhedral_time_step_keeps_its_margin_on_the_stiffest_mode_of_a_sample(sample):
     """Leapfrog is stable for dt < 2/ω_max, ω_max² the largest eigenvalue of (K, M) of the contact network.
-    The estimate (safety 1) must keep its stated margin √2 below it on the sample's own contacts. It counts
-    every listed pair, touching or not, at the worst lever arm: here the limiting body lists 28 pairs and
-    touches 6, so it may lie sqrt(28/6) ≈ 2.2 further below; 0.25 allows that and 1.3 more, and fails the
-    estimate before this one (the smallest inertia with the bounding radius: 0.19)."""
+    The estimate (safety 1) must keep its stated margin √2 below it on the sample's own contacts (the upper
+    bound, a theorem: docs/engine.md). The lower bound is empirical: it counts every listed pair, touching
+    or not, at the worst lever arm (the limiting body lists 28 pairs and touches 6), and measured 0.335
+    here; 0.25 leaves 25 % to that and fails the estimate of grainlab 0.6 (0.19) and a λ twice too large
+    (0.248). The closed form of the estimate is pinned in tests/test_rigid.py."""
     import scipy.linalg
 
     arrays, meta = results.load_sample(sample)

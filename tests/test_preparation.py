@@ -217,13 +217,19 @@ def _tuned(monkeypatch, n_of_mu, long_tries, target=0.4016):
 
 
 def test_the_deposition_tuning_interpolates_in_ln_mu(monkeypatch):
-    """Set 2's four depositions at N = 1 000 (docs/polyhedra.md): μ 0.1, 0.2, 0.139, 0.120 settled at
-    n_b 0.3926, 0.4246, 0.4095, 0.4006, close to linear in ln μ (slopes 0.051, 0.042, 0.044 per unit of ln μ)
-    and not in μ (0.43, 0.25, 0.40). Through those points, the deposition's tuning (long tries) needs three
-    tries: 0.1, 0.2, then 0.1·2^0.281 = 0.1215 at n_b 0.4012; the compaction's (linear in μ, pulled to the
-    midpoint) keeps its tries: 0.1, 1.0, ..."""
+    """Set 2's four depositions at N = 1 000 with 0.6's tuning (docs/polyhedra.md): μ 0.1, 0.1201, 0.139,
+    0.2 settled at n_b 0.3926, 0.4006, 0.4095, 0.4246: slopes 0.044, 0.061, 0.042 per unit of ln μ between
+    neighbours, against 0.40, 0.47, 0.25 per unit of μ. Through those points (interpolated in ln μ), the
+    deposition's tuning (long tries) needs three tries: 0.1, 0.2, then 0.1·2^0.281 = 0.1215 at n_b 0.4013.
+    The compaction's keeps grainlab 0.6's rule, written out here: regula falsi in μ pulled halfway to the
+    midpoint, from [0.1, 1.0]."""
     pts = np.array([[0.1, 0.3926], [0.1201, 0.4006], [0.139, 0.4095], [0.2, 0.4246], [1.0, 0.47]])
     n_of_mu = lambda mu: float(np.interp(np.log(mu), np.log(pts[:, 0]), pts[:, 1]))  # noqa: E731
     assert _tuned(monkeypatch, n_of_mu, True) == [0.1, 0.2, 0.1215]
-    linear = _tuned(monkeypatch, n_of_mu, False)
-    assert linear[:2] == [0.1, 1.0] and len(linear) > 3
+    lo, hi, want = 0.1, 1.0, [0.1, 1.0]
+    while abs(n_of_mu(want[-1]) - 0.4016) > 0.002:
+        frac = min(max((0.4016 - n_of_mu(lo)) / (n_of_mu(hi) - n_of_mu(lo)), 0.0), 1.0)
+        mid = lo + (hi - lo) * 0.5 * (frac + 0.5)
+        lo, hi = (mid, hi) if n_of_mu(mid) < 0.4016 else (lo, mid)
+        want.append(mid)
+    assert len(want) > 3 and _tuned(monkeypatch, n_of_mu, False) == [round(m, 4) for m in want]

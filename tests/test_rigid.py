@@ -257,8 +257,47 @@ def test_the_rotation_factor_is_the_worst_contact_point_of_the_rounded_body():
         worst = max(scipy.linalg.eigh(np.dot(y, y) * np.eye(3) - np.outer(y, y), np.linalg.inv(inv),
                                       eigvals_only=True).max() for y in np.vstack([x, v]))
         assert worst <= lam[s] * (1 + 1e-12)
-        assert worst >= lam[s] * (1 - 4 * rho)  # the rounding adds at most 2ρ|x| + ρ² to A
+        assert worst >= lam[s] * (1 - 4 * rho)  # the rounding adds at most 2ρ|x| + ρ² to A: λ·(1 + O(2ρ))
+        # the rounded body reaches ρ beyond each vertex: λ covers those points too
+        x = v * (1 + rho / np.linalg.norm(v, axis=1, keepdims=True))
+        beyond = max(scipy.linalg.eigh(np.dot(y, y) * np.eye(3) - np.outer(y, y), np.linalg.inv(inv),
+                                       eigvals_only=True).max() for y in x)
+        assert worst < beyond <= lam[s] * (1 + 1e-12)
         d = rng.normal(size=(5000, 3))  # |d × x|² / (d·Î·d) ≤ λ for every direction too
         ratio = np.linalg.norm(np.cross(d, v[:, None, :]), axis=2) ** 2 / np.einsum("ij,jk,ik->i", d,
                                                                                    np.linalg.inv(inv), d)
         assert ratio.max() <= lam[s] * (1 + 1e-12)
+
+
+def test_the_polyhedral_time_step_is_the_coupled_bound_of_each_body_and_nan_stays_nan():
+    """Per body sqrt(s·m / (k·(1 + λ))), k = Σ max(Kn, Ks) over its listed pairs and walls (Eq. 3 with the
+    volume-equivalent sizes), λ its shape's rotation factor, against the formula written out here over the
+    store's rows (two boxes flat in a column on a floor, 0.1 mm apart); a NaN or zero inertia gives NaN,
+    not a finite step."""
+    from grainlab.engine.integrator import body_timesteps, rotation_factors
+    from grainlab.engine.law import pair_stiffness
+
+    shape = _box(1.0, 0.7, 0.45)
+    table = ShapeTable.of([shape])
+    size = np.array([1e-3, 1.3e-3])
+    half = size * shape.dims[2] / 2  # body z: the shortest edge
+    z0 = half[0] + 1e-4
+    p = polyhedra([[0, 0, z0], [0, 0, z0 + half[0] + 1e-4 + half[1]]], size, [0, 0], table, density=RHO)
+    sim = gl.Simulation(p, _floor(), LAW, shapes=table)
+    c = sim.contacts
+    assert c.n_pairs == 1 and 0 in c.wp.tolist()
+    kt = np.zeros(2)
+    for i, j in zip(c.pi, c.pj):
+        kn, ks, _, _ = pair_stiffness(LAW.emod, LAW.kn_ks, size[i], size[j])
+        kt[[i, j]] += max(kn, ks)
+    for b in c.wp:
+        kn, ks, _, _ = wall_stiffness(LAW.emod, LAW.kn_ks, size[b])
+        kt[b] += max(kn, ks)
+    lam = rotation_factors(table)[0]
+    want = np.sqrt(p.mass * p.mass_scale / (kt * (1.0 + lam)))
+    np.testing.assert_allclose(body_timesteps(p, sim.contacts, LAW, rotation_factors(table)), want, rtol=1e-14)
+    assert sim.critical_timestep() == pytest.approx(want.min(), rel=1e-14)
+    for bad in (math.nan, 0.0):
+        p.inertia[1, 2] = bad
+        got = body_timesteps(p, sim.contacts, LAW, rotation_factors(table))
+        assert math.isnan(got[1]) and got[0] == pytest.approx(want[0], rel=1e-14)

@@ -179,7 +179,7 @@ def _body_timesteps(size, radius, kind, mass, mass_scale, inertia, spin, pi, pj,
             kt[p] = max(kn, ks)
             kr[p] = ks * r**2 + ks * (r / 2.0) ** 2
         i_min = _nan_min(_nan_min(inertia[p, 0], inertia[p, 1]), inertia[p, 2])
-        if i_min != i_min:
+        if i_min != i_min or (rigid and not i_min > 0.0):
             out[p] = math.nan
         elif rigid:  # every contact at the body's worst point: ω² ≤ Σ max(Kn, Ks) · (1 + λ) / m
             out[p] = math.sqrt(mass[p] * mass_scale[p] / (kt[p] * spin[p]))
@@ -194,27 +194,27 @@ def _nan_min(a, b):
     return a if a < b or a != a else b
 
 
-def body_timesteps(particles, contacts, law, shapes=None) -> np.ndarray:
+def body_timesteps(particles, contacts, law, factors=None) -> np.ndarray:
     """PFC-style estimate sqrt(s·m_i / k_i) per body [n] (s).
 
     k_i sums max(Kn, Ks) over the body's neighbour pairs, touching or not (every contact it can make
     before the next rebuild), with Kn from the volume-equivalent radii (Eq. 3). Spheres: the smaller of
-    translation and rotation, whose stiffness sums Ks·R² + Kr. Other rigid bodies (and the spheres
-    beside them): translation and rotation together, sqrt(s·m / (k·(1 + λ))) with λ of
-    :func:`rotation_factors` (``shapes``), which bounds ω² of every contact anywhere on the rounded body.
-    A body without any counts one contact with an equal sphere, which bounds its free flight. Leapfrog is
-    stable for dt < sqrt(2 m / k) on a single contact between two such bodies, so the estimate carries a
-    margin of √2 before any safety factor.
+    translation and rotation, whose stiffness sums Ks·R² + Kr. Rounded polyhedra: translation and
+    rotation together, sqrt(s·m / (k·(1 + λ))) with ``factors`` [shapes] the λ of
+    :func:`rotation_factors`, which bounds ω² of every contact anywhere on the rounded body (NaN for a
+    NaN or non-positive inertia). A body without any counts one contact with an equal sphere, which
+    bounds its free flight. Leapfrog is stable for dt < 2/ω_max, and ω_max² of the whole network is at
+    most twice the largest of the bodies' own (each body moving against fixed neighbours), so for
+    polyhedra the estimate carries a margin of √2 before any safety factor. The spheres' estimate (PFC's)
+    takes translation and rotation apart, so it keeps less of that margin.
     """
     p = particles
     spin = np.ones(p.n)
     rigid = p.kind != SPHERE
     if rigid.any():
-        if shapes is None:
-            raise ValueError("shapes: the time step of polyhedra needs their shape table")
-        spin[rigid] = 1.0 + rotation_factors(shapes)[p.shape[rigid]]
-        sph = ~rigid  # solid spheres: λ = m R² / I = 5/2
-        spin[sph] = 1.0 + p.mass[sph] * p.radius[sph] ** 2 / p.inertia[sph].min(axis=1)
+        if factors is None:
+            raise ValueError("factors: the time step of polyhedra needs the rotation factors of their shapes")
+        spin[rigid] = 1.0 + factors[p.shape[rigid]]
     return _body_timesteps(p.size, p.radius, p.kind, p.mass, p.mass_scale, p.inertia, spin, contacts.pi,
                            contacts.pj, contacts.wp, law.emod, law.kn_ks)
 
@@ -239,6 +239,6 @@ def rotation_factors(shapes) -> np.ndarray:
     return out
 
 
-def critical_timestep(particles, contacts, law, shapes=None) -> float:
+def critical_timestep(particles, contacts, law, factors=None) -> float:
     """The smallest of :func:`body_timesteps`, s."""
-    return float(body_timesteps(particles, contacts, law, shapes).min()) if particles.n else math.inf
+    return float(body_timesteps(particles, contacts, law, factors).min()) if particles.n else math.inf

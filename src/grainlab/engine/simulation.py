@@ -16,7 +16,7 @@ import numpy as np
 from grainlab.engine import interaction, measure, records, timeloop
 from grainlab.engine.broadphase import default_skin
 from grainlab.engine.contacts import ContactStore
-from grainlab.engine.integrator import body_timesteps, critical_timestep, gather
+from grainlab.engine.integrator import body_timesteps, critical_timestep, gather, rotation_factors
 from grainlab.engine.law import ContactLaw
 from grainlab.shapes.table import ShapeTable
 from grainlab.engine.state import POLYHEDRON, SPHERE, Particles
@@ -175,10 +175,16 @@ class Simulation:
 
     def critical_timestep(self) -> float:
         """Critical time step estimate for the current contacts, s (see :func:`integrator.body_timesteps`)."""
-        return critical_timestep(self.particles, self.contacts, self.law, self.shapes)
+        return critical_timestep(self.particles, self.contacts, self.law, self._rotation_factors())
+
+    def _rotation_factors(self) -> np.ndarray:
+        """:func:`integrator.rotation_factors` of the shape table, computed once per table."""
+        if getattr(self, "_factors_of", None) is not self.shapes:
+            self._factors, self._factors_of = rotation_factors(self.shapes), self.shapes
+        return self._factors
 
     def _body_timesteps(self) -> np.ndarray:
-        return body_timesteps(self.particles, self.contacts, self.law, self.shapes)
+        return body_timesteps(self.particles, self.contacts, self.law, self._rotation_factors())
 
     def scale_density(self, dt: float) -> None:
         """Density scaling for quasi-static runs: from now on, step with ``dt`` and raise each body's

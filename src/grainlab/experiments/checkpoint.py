@@ -39,7 +39,7 @@ NAME = "checkpoint.npz"
 PREVIOUS = "checkpoint-previous.npz"
 
 # attributes that reference another stored object (re-linked on restore) or are derived caches
-_LINKS = {"Simulation": ("particles", "walls", "contacts", "_law", "shapes", "_scratch"),
+_LINKS = {"Simulation": ("particles", "walls", "contacts", "_law", "shapes", "_scratch", "_factors", "_factors_of"),
           "Triaxial": ("sim", "history", "servo"),
           "StressServo": ("walls",), "Walls": ("_box_index",)}
 _PLAIN = (bool, int, str, type(None))

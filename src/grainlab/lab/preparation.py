@@ -105,7 +105,7 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
     ``long_tries`` (the deposition, whose tries are long): when the first try is too dense, try twice its
     friction before the largest (it saves the try at the largest friction when the target is near), and
     interpolate in ln t, where the settled porosity is closer to linear, the first time without the pull
-    to the midpoint (measured: docs/polyhedra.md, "Set 2's tuning")."""
+    to the midpoint (docs/polyhedra.md, "Initial fabric (Table 5)")."""
     porosity = check_number("porosity", porosity, **POROSITY)
     if target_measure not in POROSITY_MEASURES:
         raise ValueError(f"porosity_measure = {target_measure!r}: must be one of {', '.join(POROSITY_MEASURES)}")
