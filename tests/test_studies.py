@@ -133,6 +133,95 @@ def test_objective_is_zero_on_its_own_curve_and_weighted():
     assert j["objective"] == pytest.approx(j["J_q"] + j["J_ev"])
 
 
+def test_an_undrained_test_is_fitted_on_q_and_p_not_on_the_held_volume():
+    h = _history(21, 1000.0, 0.0)
+    rows = np.zeros((21, len(COLUMNS)))
+    for c in h:
+        rows[:, COLUMNS.index(c)] = h[c]
+    rows[:, COLUMNS.index("p_kPa")] = 400.0 - 100.0 * np.linspace(0.0, 1.0, 21)
+    lab = {c: h[c][1:] for c in h} | {"p_kPa": rows[1:, COLUMNS.index("p_kPa")] + 30.0,
+                                      "volumetric_strain": np.full(20, 0.01)}  # an εv the run cannot follow
+    j = calibration.objective(rows.tolist(), lab, {"q": 1.0, "ev": 1.0, "p": 2.0}, "undrained-compression")
+    assert set(j) == {"objective", "rms_q", "rms_p", "J_q", "J_p"}  # εv is not a misfit at constant volume
+    assert j["J_q"] == pytest.approx(0.0, abs=1e-12)
+    # scale: the lab's largest p′, the run's at the first lab strain plus 30
+    assert j["J_p"] == pytest.approx(2.0 * 30.0 / (400.0 - 100.0 / 20 + 30.0), rel=1e-9)
+    drained = calibration.objective(rows.tolist(), lab, {"q": 1.0, "ev": 1.0, "p": 2.0}, "drained-compression")
+    assert set(drained) == {"objective", "rms_q", "rms_ev", "J_q", "J_ev"}
+
+
+def _spec_tests(tmp_path, runs: str, base: str = ""):
+    (tmp_path / "d.csv").write_text("axial_strain,q_kPa,volumetric_strain\n0,0,0\n0.05,900,0.01\n0.12,800,-0.02\n")
+    (tmp_path / "u.csv").write_text("axial_strain,q_kPa,volumetric_strain,p_kPa\n0,0,0,400\n0.08,600,0,300\n")
+    (tmp_path / "e.csv").write_text("axial_strain,q_kPa,p_kPa\n0,0,400\n-0.06,-300,350\n")
+    spec = tmp_path / "tests.toml"
+    spec.write_text(f'preset = "toyoura-spheres"\n[base]\nn = 300\n{base}\n{runs}')
+    return spec
+
+
+DRAINED = '[[runs]]\nlabel = "d"\nporosity = 0.40\npath = "drained-compression"\nlab = "d.csv"\n'
+UNDRAINED = '[[runs]]\nlabel = "u"\nporosity = 0.46\npath = "undrained-compression"\nlab = "u.csv"\n'
+EXTENSION = '[[runs]]\nlabel = "e"\nporosity = 0.46\npath = "undrained-extension"\nlab = "e.csv"\n'
+
+
+def test_calibration_tests_from_a_spec(tmp_path):
+    tests = calibration.spec_tests(_spec_tests(tmp_path, DRAINED + UNDRAINED + EXTENSION), ["mu", "mu_r"])
+    assert [t["label"] for t in tests] == ["d", "u", "e"]
+    assert [t["config"]["axial_strain"] for t in tests] == [0.12, 0.08, -0.06]  # each lab's largest |εa|
+    assert [t["config"]["n"] for t in tests] == [300] * 3 and tests[0]["config"]["emod"] == 291e6  # base, preset
+    assert tests[1]["lab"] == str(tmp_path / "u.csv") and tests[1]["curves"]["p_kPa"].tolist() == [400.0, 300.0]
+    held = calibration.spec_tests(_spec_tests(tmp_path, DRAINED, "axial_strain = 0.03"), ["mu"])
+    assert held[0]["config"]["axial_strain"] == 0.03  # the spec's own strain wins over the lab's
+
+
+@pytest.mark.parametrize("runs, base, message", [
+    (DRAINED + UNDRAINED.replace('"u"', '"d"'), "", "two tests have the same label"),
+    (DRAINED.replace("porosity", "mu = 0.5\nporosity"), "", "runs[0].mu is also set by --params"),
+    (DRAINED, "mu_r = 0.1", "base.mu_r is also set by --params"),
+    (EXTENSION.replace("e.csv", "d.csv"), "", "axial_strain must be in [-0.9, 0]"),
+    (UNDRAINED.replace("u.csv", "e.csv"), "", "axial_strain must be in [0, 0.9]"),
+    (UNDRAINED.replace("u.csv", "d.csv"), "", "no p_kPa column (needed with weight p=1 on the undrained-compression"),
+    (DRAINED.replace('"d.csv"', "3"), "", "runs[0].lab = 3: must be a file name"),
+    ('[[runs]]\nporosity = 0.4\n', "", "every [[runs]] entry needs a lab file"),
+])
+def test_calibration_tests_bad_spec(tmp_path, runs, base, message):
+    with pytest.raises(ValueError) as err:
+        calibration.spec_tests(_spec_tests(tmp_path, runs, base), ["mu", "mu_r"])
+    assert message in str(err.value)
+
+
+def test_a_trial_with_a_failed_test_scores_failed(tmp_path):
+    tests = calibration.spec_tests(_spec_tests(tmp_path, DRAINED + UNDRAINED), ["mu"])
+    h = _history(21, 900.0, -0.02)
+    rows = np.zeros((21, len(COLUMNS)))
+    for c in h:
+        rows[:, COLUMNS.index(c)] = h[c]
+    (tmp_path / "run").mkdir()
+    with (tmp_path / "run" / "history.csv").open("w") as f:
+        f.write(",".join(COLUMNS) + "\n" + "\n".join(",".join(f"{v:g}" for v in r) for r in rows) + "\n")
+    done = {"status": "complete", "error": None, "folder": "run"}
+    failed = {"status": "failed", "error": "blew up", "folder": "none"}
+    alone = calibration._trial([done], [0.5], tests[:1], ["mu"], calibration.WEIGHTS, tmp_path)
+    assert alone["objective"] == alone["J"] < calibration.FAILED and alone["status"] == "complete"
+    pair = calibration._trial([done, failed], [0.5], tests, ["mu"], calibration.WEIGHTS, tmp_path)
+    assert pair["objective"] == calibration.FAILED and pair["J"] == alone["J"]  # not the mean of 1000 and J
+    assert pair["status"] == "failed" and pair["error"] == "blew up" and pair["t2_folder"] == "none"
+
+
+def test_calibrate_cli_takes_a_lab_or_a_spec(tmp_path):
+    spec = _spec_tests(tmp_path, DRAINED + UNDRAINED)
+    common = ("--params", "mu", "--bounds", "0.2:0.8", "--out", str(tmp_path / "o"))
+    for args, message in ((("--lab", str(tmp_path / "d.csv"), "--tests", str(spec)), "give one of them"),
+                          ((), "give one of them"),
+                          (("--tests", str(spec), "--n", "500"), "--tests: --n is set on the command line"),
+                          (("--lab", str(tmp_path / "u.csv"), "--path", "undrained-compression"),
+                           "the calibration test of --lab is a drained compression"),
+                          (("--lab", str(tmp_path / "d.csv"), "--weights", "q=0,ev=0"),
+                           "--weights: q=0, ev=0: a drained-compression test is fitted on q and ev")):
+        p = _cli("calibrate", *common, *args)
+        assert p.returncode == 2 and p.stderr.count("\n") == 1 and message in p.stderr, p.stderr
+
+
 @pytest.mark.slow  # a minute or more: every sphere figure's runs, then a calibration on them
 def test_calibrate_recovers_a_known_rolling_resistance_then_validate(figures, dask_client, tmp_path):
     out, written = figures
@@ -140,7 +229,7 @@ def test_calibrate_recovers_a_known_rolling_resistance_then_validate(figures, da
     lab = _lab_from(out / truth["folder"], tmp_path / "lab.csv")
     base = {**paper_figures.QUICK["spheres"], "porosity": paper_figures.QUICK_POROSITY, "record_every": 0.002}
     cal = tmp_path / "cal"
-    info = calibration.calibrate(lab, ["mu_r"], [(0.0, 0.6)], cal, base=base, maxiter=1, popsize=5,
+    info = calibration.calibrate(calibration.lab_test(lab, base), ["mu_r"], [(0.0, 0.6)], cal, maxiter=1, popsize=5,
                                  client=dask_client, progress=False)
     assert info["trials"] == 10 and info["failed_trials"] == 0
     assert abs(info["best"]["mu_r"] - 0.38) <= 0.12  # within one Latin-hypercube stratum of 0.6 / 5
@@ -152,7 +241,7 @@ def test_calibrate_recovers_a_known_rolling_resistance_then_validate(figures, da
     for name in ("fit.png", "objective.png", "table.csv", "table.parquet"):
         assert (cal / name).is_file()
     # rerun: every trial is already there, nothing runs again
-    again = calibration.calibrate(lab, ["mu_r"], [(0.0, 0.6)], cal, base=base, maxiter=1, popsize=5,
+    again = calibration.calibrate(calibration.lab_test(lab, base), ["mu_r"], [(0.0, 0.6)], cal, maxiter=1, popsize=5,
                                   client=dask_client, progress=False)
     assert again["best"] == info["best"]
     assert all(r["attempts"] == "1" for r in sweep.read_table(cal))
@@ -186,6 +275,38 @@ lab = "lab.csv"
     assert "Calibration" in page and "best_objective" in page
 
 
+@pytest.mark.slow  # a minute or more: two truth runs, then up to 20 calibration runs
+def test_calibrate_on_a_drained_and_an_undrained_test_recovers_a_known_friction(dask_client, tmp_path):
+    """Both tests are grainlab runs with mu = 0.5; mu is fitted on the pair, each test on its own curves."""
+    base = {"preset": "paper-spheres", "n": 200, "psd": "uniform-1.7", "porosity_tol": 0.01, "p0": 400e3,
+            "record_every": 0.001, "mu": 0.5}
+    states = {"d": {"porosity": 0.455, "path": "drained-compression", "axial_strain": 0.01},
+              "u": {"porosity": 0.48, "path": "undrained-compression", "axial_strain": 0.01}}
+    runs = ""
+    for name, state in states.items():
+        experiments.run_triaxial(config.complete({**base, **state}), tmp_path / name, progress=False)
+        rows = list(csv.DictReader((tmp_path / name / "history.csv").open()))
+        with (tmp_path / f"{name}.csv").open("w") as f:
+            f.write("axial_strain,q_kPa,volumetric_strain,p_kPa\n")
+            f.writelines(f"{r['axial_strain']},{r['q_kPa']},{r['volumetric_strain']},{r['p_kPa']}\n" for r in rows[1:])
+        runs += (f'[[runs]]\nlabel = "{name}"\nporosity = {state["porosity"]}\npath = "{state["path"]}"\n'
+                 f'lab = "{name}.csv"\n')
+    fixed = "\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in base.items() if k not in ("preset", "mu"))
+    (tmp_path / "tests.toml").write_text(f'preset = "paper-spheres"\n[base]\n{fixed}\n{runs}')
+    tests = calibration.spec_tests(tmp_path / "tests.toml", ["mu"])
+    cal = tmp_path / "cal"
+    info = calibration.calibrate(tests, ["mu"], [(0.2, 0.8)], cal, maxiter=1, popsize=5, client=dask_client,
+                                 progress=False)
+    assert info["trials"] == 10 and info["failed_trials"] == 0
+    assert len(sweep.read_table(cal)) <= 20  # a trial the optimiser proposes twice is run once
+    assert abs(info["best"]["mu"] - 0.5) <= 0.12  # within one Latin-hypercube stratum of 0.6 / 5
+    trials = list(csv.DictReader((cal / "trials.csv").open()))
+    for t in trials:  # the objective is the mean of the two tests' misfits; the undrained one has no εv part
+        assert float(t["objective"]) == pytest.approx((float(t["J"]) + float(t["t2_J"])) / 2, rel=1e-12)
+        assert "t2_rms_ev" not in t and "rms_p" not in t and float(t["t2_J_p"]) >= 0.0
+    assert [e["label"] for e in info["tests"]] == ["d", "u"] and (cal / "fit.png").is_file()
+
+
 @pytest.mark.parametrize("args, message", [
     (["--params", "mu,foo", "--bounds", "0:1,0:1"], "'foo' is not a contact parameter"),
     (["--params", "mu", "--bounds", "0.5:0.2"], "lo must be below hi"),
@@ -208,7 +329,8 @@ def test_lab_files_without_the_needed_columns(tmp_path):
     assert calibration.read_lab(lab, {"q": 1.0, "ev": 0.0})["q_kPa"].tolist() == [100.0, 150.0]
     (tmp_path / "percent.csv").write_text("axial_strain,q_kPa,volumetric_strain\n1.0,100,0.1\n2.0,150,0.0\n")
     p = _cli("calibrate", "--lab", str(tmp_path / "percent.csv"), "--params", "mu", "--bounds", "0.2:0.8", "--out", "o")
-    assert p.returncode == 2 and "axial_strain must be in [0, 0.9] (a fraction, compression > 0)" in p.stderr
+    assert p.returncode == 2
+    assert "axial_strain must be in [0, 0.9] (a fraction, compression > 0) for a drained" in p.stderr
     (tmp_path / "bad.csv").write_text("strain,q\n0.01,100\n")
     p = _cli("calibrate", "--lab", str(tmp_path / "bad.csv"), "--params", "mu", "--bounds", "0.2:0.8", "--out", "o")
     assert p.returncode == 2 and "needs a header with axial_strain" in p.stderr

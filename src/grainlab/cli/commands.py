@@ -28,14 +28,14 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _positive_int(name):
+def _positive_int(name, low: int = 1):
     def parse(text):
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be an integer >= 1") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be an integer >= 1")
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be an integer >= {low}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be an integer >= {low}")
         return v
     return parse
 
@@ -365,12 +365,19 @@ def _paper(args) -> int:
 
 
 def _calibrate_options(ca: argparse.ArgumentParser) -> None:
-    ca.add_argument("--lab", required=True, metavar="LAB.csv", help="the lab test: axial_strain, q_kPa, volumetric_strain")
+    ca.add_argument("--lab", default=None, metavar="LAB.csv",
+                    help="the drained lab test (Section 3.4): axial_strain, q_kPa, volumetric_strain; its state from "
+                    "the options below")
+    ca.add_argument("--tests", default=None, metavar="SPEC.toml",
+                    help="instead of --lab: several lab tests, each a [[runs]] entry with its lab file and state "
+                    "(validate's spec format); the objective is the mean of their misfits")
     ca.add_argument("--params", required=True, metavar="P,P", help="contact parameters to fit: emod, kn_ks, mu, mu_r")
     ca.add_argument("--bounds", required=True, metavar="LO:HI,LO:HI", help="one range per parameter, e.g. 0.3:0.9,0:0.6")
-    ca.add_argument("--weights", default="q=1,ev=1", metavar="q=W,ev=W",
-                    help="weights of the q and εv misfits (default q=1,ev=1)")
-    ca.add_argument("--maxiter", type=_positive_int("--maxiter"), default=10, help="generations (default 10)")
+    ca.add_argument("--weights", default="q=1,ev=1,p=1", metavar="q=W,ev=W,p=W",
+                    help="weights of the misfits of q, of εv (drained tests) and of p′ (undrained tests); default "
+                    "q=1,ev=1,p=1")
+    ca.add_argument("--maxiter", type=_positive_int("--maxiter", 0), default=10,
+                    help="generations after the first, Latin-hypercube one (default 10; 0: that one alone)")
     ca.add_argument("--popsize", type=_positive_int("--popsize"), default=5,
                     help="trials per generation per parameter (default 5; at least 5 trials a generation)")
     ca.add_argument("--optimiser-seed", dest="optimiser_seed", type=int, default=1, help="seed of the optimiser")
@@ -388,12 +395,20 @@ def _calibrate(args) -> int:
     params = calibration.parse_params(args.params)
     bounds = calibration.parse_bounds(args.bounds, params)
     weights = calibration.parse_weights(args.weights)
-    base = _resolved(args, TRIAXIAL)
-    if args.axial_strain is None and "axial_strain" not in (config.read_toml(args.config) if args.config else {}):
-        base.pop("axial_strain")  # to the lab's largest strain
-    info = calibration.calibrate(args.lab, params, bounds, args.out, base=base, weights=weights,
-                                 maxiter=args.maxiter, popsize=args.popsize, seed=args.optimiser_seed,
-                                 **_cluster(args))
+    if (args.lab is None) == (args.tests is None):
+        raise ValueError("--lab / --tests: give one of them (one drained lab test, or a spec of several)")
+    if args.tests is not None:
+        given = [f"--{k.replace('_', '-')}" for k in ("preset", "config", *TRIAXIAL) if getattr(args, k) is not None]
+        if given:
+            raise ValueError(f"--tests: {given[0]} is set on the command line; set it in the spec ([base] or [[runs]])")
+        tests = calibration.spec_tests(args.tests, params, weights)
+    else:
+        base = _resolved(args, TRIAXIAL)
+        if args.axial_strain is None and "axial_strain" not in (config.read_toml(args.config) if args.config else {}):
+            base.pop("axial_strain")  # to the lab's largest strain
+        tests = calibration.lab_test(args.lab, base, weights)
+    info = calibration.calibrate(tests, params, bounds, args.out, weights=weights, maxiter=args.maxiter,
+                                 popsize=args.popsize, seed=args.optimiser_seed, **_cluster(args))
     print(json.dumps({"out": args.out, "best": info["best"], "objective": info["best_objective"],
                       "trials": info["trials"], "failed_trials": info["failed_trials"]}))
     return 0
@@ -453,8 +468,8 @@ COMMANDS = {  # grainlab NAME: what it does, its arguments, its handler (in the 
     "sweep": Command("run a grid or list of triaxial runs (a TOML spec) on Dask distributed", _sweep_options, _sweep),
     "paper": Command("rerun figures of the paper (fig6 ... fig22, all) into a folder, or list them", _paper_options,
                      _paper),
-    "calibrate": Command("fit contact parameters to one drained lab test (differential evolution, trials run as a "
-                         "sweep)", _calibrate_options, _calibrate),
+    "calibrate": Command("fit contact parameters to one drained lab test, or to several (differential evolution, "
+                         "trials run as a sweep)", _calibrate_options, _calibrate),
     "validate": Command("run a parameter set on lab tests (a sweep spec whose runs name their lab files) and report "
                         "each error", _validate_options, _validate),
     "report": Command("write one self-contained HTML page of a run, sweep or paper folder", _report_options,
