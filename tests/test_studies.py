@@ -291,7 +291,7 @@ def test_calibrate_on_a_drained_and_an_undrained_test_recovers_a_known_friction(
             f.writelines(f"{r['axial_strain']},{r['q_kPa']},{r['volumetric_strain']},{r['p_kPa']}\n" for r in rows[1:])
         runs += (f'[[runs]]\nlabel = "{name}"\nporosity = {state["porosity"]}\npath = "{state["path"]}"\n'
                  f'lab = "{name}.csv"\n')
-    fixed = "\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in base.items() if k not in ("preset", "mu"))
+    fixed = "\n".join(f"{k} = {json.dumps(v)}" for k, v in base.items() if k not in ("preset", "mu"))
     (tmp_path / "tests.toml").write_text(f'preset = "paper-spheres"\n[base]\n{fixed}\n{runs}')
     tests = calibration.spec_tests(tmp_path / "tests.toml", ["mu"])
     cal = tmp_path / "cal"

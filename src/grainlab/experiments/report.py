@@ -217,6 +217,12 @@ def lab_comparison(history_rows, lab: dict) -> dict:
 PHI_FLOOR = 0.1  # peak φ′ of a test over the rows with p′ above this share of p0 (studies: validate, paper)
 
 
+def with_drained_p(lab: dict, sigma3_kPa: float) -> dict:
+    """Lab curves with ``p_kPa`` filled where the file has none, for a drained test at constant σ3:
+    p′ = σ3 + q/3."""
+    return {**lab, "p_kPa": lab["p_kPa"] if "p_kPa" in lab else sigma3_kPa + lab["q_kPa"] / 3.0}
+
+
 def peak_friction_angle(q, p, floor: float = 0.0) -> float | None:
     """The largest mobilised φ′ (degrees) along q and p′: sin φ′ = |q| / (2p′ + q/3), compression or
     extension, over the rows where p′ > ``floor`` (a liquefied sample's ratio of vanishing stresses is

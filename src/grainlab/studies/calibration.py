@@ -389,12 +389,11 @@ def _friction_angles(history, lab: dict, config: dict) -> dict:
     h = np.array(history, dtype=float)
     model = report.peak_friction_angle(h[:, COLUMNS.index("q_kPa")], h[:, COLUMNS.index("p_kPa")],
                                        report.PHI_FLOOR * config["p0"] / 1e3)
-    p = lab.get("p_kPa")
-    if p is None:
-        if not config["path"].startswith("drained"):
-            return {"peak_friction_angle_model_deg": model}
-        p = config["p0"] / 1e3 + lab["q_kPa"] / 3.0
-    ref = report.peak_friction_angle(lab["q_kPa"], p, report.PHI_FLOOR * config["p0"] / 1e3)
+    if config["path"].startswith("drained"):
+        lab = report.with_drained_p(lab, config["p0"] / 1e3)
+    elif "p_kPa" not in lab:
+        return {"peak_friction_angle_model_deg": model}
+    ref = report.peak_friction_angle(lab["q_kPa"], lab["p_kPa"], report.PHI_FLOOR * config["p0"] / 1e3)
     return {"peak_friction_angle_model_deg": model, "peak_friction_angle_lab_deg": ref,
             "peak_friction_angle_error_deg": None if model is None or ref is None else model - ref}
 

@@ -45,6 +45,4 @@ def find(path: str, e0: float, p0: float) -> dict | None:
 def curves(entry: dict) -> dict:
     """The curves of a :func:`find` entry as :func:`grainlab.experiments.report.read_lab` reads them, with
     ``p_kPa`` for a drained test too (σ3 constant: p′ = σ3 + q/3)."""
-    lab = report.read_lab(entry["file"])
-    lab.setdefault("p_kPa", entry["p0_kPa"] + lab["q_kPa"] / 3.0)
-    return lab
+    return report.with_drained_p(report.read_lab(entry["file"]), entry["p0_kPa"])
