@@ -233,3 +233,64 @@ def test_the_deposition_tuning_interpolates_in_ln_mu(monkeypatch):
         lo, hi = (mid, hi) if n_of_mu(mid) < 0.4016 else (lo, mid)
         want.append(mid)
     assert len(want) > 3 and _tuned(monkeypatch, n_of_mu, False) == [round(m, 4) for m in want]
+
+
+def _settling_tuning(monkeypatch, target, store=None, calls=None):
+    """preparation._tune on a stand-in whose compaction porosity is 0.40 + 0.07 t on the knob t (μ = t up to 1,
+    then μr = 0.5 (t - 1)), and whose packing, once the test's friction is restored, loses half of what it
+    has above 0.44: n = 0.44 + (n_c - 0.44) / 2 (a loose packing made with much friction settles).
+    ``calls`` counts the compactions made and the re-equilibrations."""
+    from types import SimpleNamespace
+
+    calls = {} if calls is None else calls
+
+    def settle(sim, *args):
+        calls["restores"] = calls.get("restores", 0) + 1
+        sim.n = min(sim.n, 0.44 + (sim.n - 0.44) / 2.0)
+        return 50
+
+    def make(mu, mu_r):
+        calls["compactions"] = calls.get("compactions", 0) + 1
+        return SimpleNamespace(n=0.40 + 0.07 * (mu + 2.0 * mu_r), step_count=100, law=None)
+
+    monkeypatch.setitem(preparation.POROSITY_MEASURES, "global", lambda sim: sim.n)
+    monkeypatch.setattr(packing, "equilibrate", settle)
+    law = gl.ContactLaw(emod=200e6, kn_ks=3.0, mu=0.3, mu_r=0.0)
+    return preparation._tune(make, target, 200e3, law, 0.002, 1.0, 0.5, 12, 0.01, 0.01, "compaction", store)
+
+
+def test_the_tuning_holds_the_porosity_once_the_test_friction_is_restored(monkeypatch):
+    """Section 2.4 tunes the compaction friction to reach the test's initial porosity. The stand-in's packing
+    at n_c = 0.46 settles to 0.45 with the test's friction, so the first search (on n_c) misses, and the second
+    (on the settled n) must find n_c = 0.48 (t = 8/7: μ = 1, μr = 1/14), where the packing settles to 0.46;
+    a target beyond what the loosest compaction (n_c 0.54) settles to (0.49) is refused, with that limit."""
+    sim, prep = _settling_tuning(monkeypatch, 0.46)
+    assert sim.n == pytest.approx(0.46, abs=0.002) and sim.law.mu == 0.3  # the restored sample, at the target
+    assert prep.settled[0][2] == pytest.approx(0.45, abs=0.001)  # phase 1's pick (n_c 0.46 ± 0.002), settled
+    assert len(prep.settled) >= 2 and prep.settled[-1][2] == pytest.approx(0.46, abs=0.002)  # phase 2's pick
+    assert prep.mu_compaction == 1.0 and prep.mu_r_compaction == pytest.approx(1 / 14, abs=0.002 / 0.07)
+    assert prep.steps == sum(t[3] for t in prep.tries) + 50 * len(prep.settled)
+    sim, prep = _settling_tuning(monkeypatch, 0.43)  # dense: nothing settles, one restore
+    assert sim.n == pytest.approx(0.43, abs=0.002) and len(prep.settled) == 1
+    with pytest.raises(ValueError, match=r"porosity = 0.5: too loose for these spheres with their test friction "
+                                         r"\(mu 0.3, mu_r 0\) at p0 = 200000 Pa; compaction with friction 1 and "
+                                         r"rolling friction 0.5 gives 0.5400 and settles to 0.4900 \(e0 0.961\) "
+                                         r"once the test's friction is restored, allowed range \[\.\.\., 0.4920\]"):
+        _settling_tuning(monkeypatch, 0.50)
+
+
+def test_a_second_attempt_replays_both_searches(monkeypatch, tmp_path):
+    """The tuning store (experiments.checkpoint.TuningStore, its file writes left out) keeps each try's
+    settled porosity and the compaction state of the best: a second attempt redoes no compaction and
+    re-equilibrates once, the final pick, to the same sample and the same record."""
+    from grainlab.experiments import checkpoint
+
+    monkeypatch.setattr(checkpoint, "snapshot", lambda sim, driver: ({}, driver))
+    monkeypatch.setattr(checkpoint.results, "save_npz", lambda *args, **kw: None)
+    store = checkpoint.TuningStore(tmp_path / "t.npz", {"k": 1})
+    sim1, prep1 = _settling_tuning(monkeypatch, 0.46, store)
+    assert store.best[1].n > 0.47  # the compaction (n_c 0.48 ± 0.004) kept, not the restored sample (0.46)
+    calls = {}
+    sim2, prep2 = _settling_tuning(monkeypatch, 0.46, store, calls)
+    assert calls == {"restores": 1} and store.replayed == len(prep1.tries)
+    assert (sim2.n, prep2.tries, prep2.settled, prep2.steps) == (sim1.n, prep1.tries, prep1.settled, prep1.steps)

@@ -215,16 +215,31 @@ def test_peak_friction_angle_in_compression_and_extension_and_above_the_floor():
 
 
 def test_a_sample_that_relaxes_past_its_porosity_is_said_so():
-    """The preparation reaches the porosity with its compaction friction; restored to the test's
-    friction, a loose sample can collapse at p0 (toyoura-spheres asked e0 0.880 started at 0.852,
-    docs/fidelity.md section 6). The run says so in summary.json and on stderr."""
+    """The preparation holds the porosity with the test's friction; consolidated once more with the
+    loading's settings, a loose sample can still settle at p0 (before grainlab 0.11 the preparation tuned
+    the compaction's porosity only, and toyoura-spheres asked e0 0.880 started at 0.852, docs/fidelity.md
+    section 6). The run says so in summary.json and on stderr."""
     from grainlab.experiments import config
     from grainlab.experiments.driver import porosity_warning
 
     cfg = config.complete({"preset": "toyoura-spheres", "porosity": 0.468085})
     assert porosity_warning(cfg, {"porosity": 0.4675, "local_porosity": 0.40}) is None  # within ±0.002
     text = porosity_warning(cfg, {"porosity": 0.4599, "local_porosity": 0.40})
-    assert text.startswith("porosity = 0.468085 ± 0.002 was reached with the compaction friction")
+    assert text.startswith("porosity = 0.468085 ± 0.002 was reached in the preparation with the test's friction")
     assert "mu 0.378, mu_r 0.234" in text and "to 0.4599 (e0 0.852)" in text
     local = config.complete({**cfg, "porosity_measure": "local"})
     assert porosity_warning(local, {"porosity": 0.40, "local_porosity": 0.4675}) is None  # the measure asked
+
+
+@pytest.mark.parametrize("spec", sorted((ROOT / "benchmarks" / "toyoura").glob("*.toml")), ids=lambda p: p.name)
+def test_the_shipped_validation_specs_expand_to_their_lab_curves(spec, tmp_path):
+    """Each spec of benchmarks/toyoura expands (configs valid, lab files found and read): every run names
+    a DM04 curve of its own path and state, and no two runs are the same."""
+    from grainlab.studies import sweep
+
+    jobs = sweep.expand(sweep.read_spec(spec), tmp_path)
+    assert jobs and len({j.id for j in jobs}) == len(jobs)
+    for j in jobs:
+        name = Path(j.lab).name
+        e0 = j.config["porosity"] / (1.0 - j.config["porosity"])
+        assert name == f"dm04-{j.config['path']}-e{e0:.3f}-p{j.config['p0'] / 1e3:g}.csv", (name, j.label)

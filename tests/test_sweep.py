@@ -14,6 +14,7 @@ import time
 import pytest
 
 from grainlab import experiments
+from grainlab.experiments import config
 from grainlab.studies import sweep
 
 # A run of ~5 s: 400 spheres, narrow grading, loose, 1 % of axial strain
@@ -200,3 +201,31 @@ def test_a_second_sweep_on_the_same_folder_is_refused(tmp_path):
                 pass
     with sweep.Sweeper(tmp_path / "out"):  # released at the end
         pass
+
+
+def test_a_complete_run_that_started_away_from_its_porosity_before_0_11_is_redone(tmp_path, monkeypatch):
+    """grainlab 0.11 holds the porosity once the test's friction is restored (lab/preparation.py): an earlier
+    complete run that started away from its porosity (its sample settled once the test's friction was restored;
+    no preparation.settled, which 0.11 writes) is run again from the start, not resumed from its last
+    checkpoint; the others are kept, a run on a stored sample among them."""
+    calls = []
+    monkeypatch.setattr(experiments, "run_triaxial", lambda cfg, folder, **kw: calls.append(("run", kw)) or
+                        {"status": "complete"})
+    monkeypatch.setattr(experiments, "resume", lambda folder, **kw: calls.append(("resume", kw)))
+    job = sweep.make_job(config.resolve("paper-spheres", overrides={k: v for k, v in TINY.items() if k != "preset"}),
+                         tmp_path)
+    job.folder.mkdir(parents=True)
+    (job.folder / "run.json").write_text("{}")
+    settled = {"status": "complete", "grainlab": "0.10.0", "preparation": {"compactions": 5},
+               "inputs": {"porosity": 0.468, "porosity_tol": 0.002, "porosity_measure": "global"},
+               "initial": {"porosity": 0.4599, "local_porosity": 0.468}}
+    at_porosity = {**settled, "initial": {"porosity": 0.4675, "local_porosity": 0.46}}
+    local = {**settled, "inputs": {**settled["inputs"], "porosity_measure": "local"}}
+    for summary, redone in [(settled, True), ({**settled, "preparation": {"compactions": 5, "settled": []}}, False),
+                            (at_porosity, False), (local, False), ({**settled, "status": "failed"}, False),
+                            ({k: v for k, v in settled.items() if k != "preparation"}, False)]:  # a stored sample
+        (job.folder / "summary.json").write_text(json.dumps(summary))
+        calls.clear()
+        sweep.execute(job)
+        assert calls == ([("run", {"overwrite": True, "progress": False, "lab": None})] if redone else [])
+        assert sweep._outdated(summary) is redone

@@ -41,6 +41,15 @@ def _row(r: paper_figures.Result) -> dict:
     return row
 
 
+def _not_run(folder: Path) -> dict:
+    """The row of a run that ended before its loading (a refused preparation): its reason."""
+    summary = json.loads((folder / "summary.json").read_text())
+    cfg, n = summary["inputs"], summary["inputs"]["porosity"]
+    reason = summary.get("reason", summary.get("status", "?")).replace("before the loading: bad input: ", "")
+    return {"test": cfg["path"], "e0": round(n / (1 - n), 3), "p0_kPa": cfg["p0"] / 1e3, "grade": "not run",
+            "failed": reason.replace("|", "/")}
+
+
 def _draw(preset: str, res: list, out: Path) -> list[str]:
     plt = report.pyplot()
     written = []
@@ -94,6 +103,10 @@ def table(rows: list[dict]) -> str:
             "|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in rows:
+        if "failed" in r:  # refused or failed before the loading: the reason, in the verdict's column
+            lines.append(f"| {r['test']}, {r['p0_kPa']:g} kPa | {r['e0']:.3f} (—) | — | — | — | — | — | "
+                         f"not run: {r['failed']} |")
+            continue
         q, phi = r["peak_q_kPa"], r["peak_friction_angle_deg"]
         cells = [f"{r['test']}, {r['p0_kPa']:g} kPa" + (" (the calibration test)" if r.get("calibration") else ""),
                  f"{r['e0']:.3f} ({r['e0_reached']:.3f})",
@@ -127,7 +140,7 @@ def main(argv=None) -> int:
             folders.insert(0, Path(extra[preset]))
         res = [r for r in map(_result, folders) if r.history is not None and paper_figures.dm04(r) is not None]
         rows = [_row(r) | ({"calibration": True} if preset in extra and r.label == Path(extra[preset]).name else {})
-                for r in res]
+                for r in res] + [_not_run(f) for f in folders if f.name not in {r.label for r in res}]
         figs = _draw(preset, res, Path(args.out))
         results.write_json(Path(args.json) / f"validation-{preset}.json",
                            {"preset": preset, "source": reference.SOURCE, "folder": str(folder), "tests": rows,

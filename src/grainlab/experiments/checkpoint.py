@@ -196,16 +196,19 @@ class TuningStore:
                 self.damaged = str(e)
 
     def get(self, t: float):
-        """(simulation or None, porosity, steps) of a finished compaction at knob ``t``, or None."""
+        """(simulation or None, porosity, steps, settled) of a finished compaction at knob ``t``, or None;
+        ``settled``: (porosity, steps) once the test's friction was restored, or None if not measured."""
         if t not in self.tries:
             return None
         self.replayed += 1
         sim = self.best[1] if self.best is not None and self.best[0] == t else None
-        return (sim, *self.tries[t])
+        porosity, steps, *settled = self.tries[t]
+        return sim, porosity, steps, (tuple(settled[0]) if settled else None)
 
-    def put(self, t: float, sim: Simulation, porosity: float, steps: int, best: float) -> None:
-        """Record a finished compaction; ``best`` is the knob of the best one so far (whose state is stored)."""
-        self.tries[t] = (porosity, steps)
+    def put(self, t: float, sim: Simulation, porosity: float, steps: int, best: float, settled=None) -> None:
+        """Record a finished compaction (and, with ``settled``, the (porosity, steps) of its settling with the
+        test's friction); ``best`` is the knob of the best one so far (whose compaction state is stored)."""
+        self.tries[t] = (porosity, steps) if settled is None else (porosity, steps, list(settled))
         if best == t:
             self.best = (t, sim)
         driver = {"key": self.key, "tries": [[k, list(v)] for k, v in self.tries.items()], "best": self.best[0]}

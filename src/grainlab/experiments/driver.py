@@ -82,16 +82,17 @@ def resume(out, progress: bool | None = None, checkpoint_every: float | None = N
 
 
 def porosity_warning(cfg: dict, initial: dict) -> str | None:
-    """Why the test does not start at the porosity asked, or None: the preparation reaches it with its
-    tuned compaction friction, then the test's friction is restored and the sample re-equilibrated at
-    p0, and a loose packing of low friction can collapse there."""
+    """Why the test does not start at the porosity asked, or None: the preparation holds it with the
+    test's friction, then the sample is consolidated at p0 once more with the loading's settings (damping,
+    wall friction), and a loose packing can settle there."""
     key = "local_porosity" if cfg["porosity_measure"] == "local" else "porosity"
     n = initial[key]
     if abs(n - cfg["porosity"]) <= cfg["porosity_tol"]:
         return None
-    return (f"porosity = {cfg['porosity']:g} ± {cfg['porosity_tol']:g} was reached with the compaction friction, "
-            f"but with the test's friction (mu {cfg['mu']:g}, mu_r {cfg['mu_r']:g}) the sample settled at p0 to "
-            f"{n:.4f} (e0 {n / (1.0 - n):.3f}); the test starts there")
+    return (f"porosity = {cfg['porosity']:g} ± {cfg['porosity_tol']:g} was reached in the preparation with the test's "
+            f"friction (mu {cfg['mu']:g}, mu_r {cfg['mu_r']:g}), but consolidated at p0 with the loading's damping "
+            f"{cfg['damping']:g} and wall_friction = {cfg['wall_friction']} the sample settled to {n:.4f} "
+            f"(e0 {n / (1.0 - n):.3f}); the test starts there")
 
 
 def _resume_entry(run: dict, tx: Triaxial, checkpoint_name: str) -> dict:
@@ -161,7 +162,8 @@ class _Driver:
             store = checkpoint.TuningStore(self.out / PREPARATION, key=sample_key(cfg))
             sim, prep = prepare(cfg, store)
             summary["preparation"] = {"mu_compaction": prep.mu_compaction, "mu_r_compaction": prep.mu_r_compaction,
-                                      "compactions": len(prep.tries), "steps": prep.steps, "replayed": store.replayed}
+                                      "compactions": len(prep.tries), "steps": prep.steps, "replayed": store.replayed,
+                                      "settled": [list(t) for t in prep.settled]}
             if store.damaged:
                 summary["preparation"]["store_damaged"] = store.damaged
         sim.damping = cfg["damping"]

@@ -198,7 +198,8 @@ def save_prepared(cfg: dict, path) -> dict:
     store = checkpoint.TuningStore(path.with_name(f".{path.name}.preparation.npz"), key=sample_key(cfg))
     sim, prep = prepare(cfg, store)
     meta = {"grainlab": __version__, "config": cfg, "state": state_of(sim), "mu_compaction": prep.mu_compaction,
-            "mu_r_compaction": prep.mu_r_compaction, "compactions": [list(t) for t in prep.tries], "steps": prep.steps, "replayed_compactions": store.replayed,
+            "mu_r_compaction": prep.mu_r_compaction, "compactions": [list(t) for t in prep.tries], "settled": [list(t) for t in prep.settled],
+            "steps": prep.steps, "replayed_compactions": store.replayed,
             "wall_clock_s": time.perf_counter() - t0}
     results.save_sample(path, preparation.sample_arrays(sim), meta)
     store.path.unlink(missing_ok=True)

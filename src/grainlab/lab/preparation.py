@@ -5,11 +5,13 @@ enhanced gravity, top wall brought onto the grains, isotropic compression to p0.
 Porosity at p0 grows with the friction during compaction. Repeated compactions of the same seeded
 cloud bracket the friction that gives the target and narrow the bracket (regula falsi pulled towards
 bisection, robust to the scatter of n(μ)) until the porosity is within ``tol``. The test friction is
-then restored and the sample re-equilibrated at p0 by the six servo walls.
+then restored and the sample re-equilibrated at p0 by the six servo walls; a loose packing may settle
+there, and if it then misses the target the same search runs on the settled porosity.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,7 +35,8 @@ class Preparation:
     """What a preparation did: the friction tried at each compaction and the porosity it gave."""
 
     target: float
-    tries: list = field(default_factory=list)  # (compaction μ, porosity, steps)
+    tries: list = field(default_factory=list)  # (compaction μ, μr, porosity, steps)
+    settled: list = field(default_factory=list)  # (compaction μ, μr, porosity with the test's friction, steps)
     mu_compaction: float = float("nan")
     mu_r_compaction: float = 0.0
     steps: int = 0
@@ -74,13 +77,13 @@ def noise_fall(n_of_t: dict) -> float:
     return fall
 
 
-def _not_reached(porosity, tol, max_tries, tries, n_of_t) -> RuntimeError:
+def _not_reached(porosity, tol, max_tries, tries, n_of_t, when="") -> RuntimeError:
     """The error of a tuning that ran out of tries, with the noise of n(μ) when that is the reason."""
     fall = noise_fall(n_of_t)
     why = (f"; n is not monotonic in the friction at this size: it falls by up to {fall:.4f} as the friction "
            f"grows, more than the tolerance: use more grains or a tolerance of at least {fall:.3f}"
            if fall > tol else "")
-    return RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached in {max_tries} tries: "
+    return RuntimeError(f"porosity {porosity:g} ± {tol:g} not reached{when} in {max_tries} tries: "
                         f"(μ, μr, n) = {[(round(a, 4), round(b, 4), round(c, 4)) for a, b, c, _ in tries]}{why}")
 
 
@@ -94,51 +97,101 @@ def _interpolated(lo, hi, n_lo, n_hi, porosity, in_log, pulled):
     return lo + (hi - lo) * 0.5 * (frac + 0.5)
 
 
-def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
-          max_tries: int, stress_tol: float, unbalanced_tol: float, what: str,
-          store=None, target_measure: str = "global", long_tries: bool = False) -> tuple[Simulation, Preparation]:
-    """Tune the preparation frictions of ``make(mu, mu_r) -> sim`` until the porosity at p0 is within
-    ``tol``: one knob t in [0, 2] raises the friction μ up to ``mu_max``, then the rolling friction μr
-    up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t. ``target_measure`` names
-    the porosity that must hit the target (:data:`POROSITY_MEASURES`). ``store`` (a
-    :class:`grainlab.experiments.checkpoint.TuningStore`) replays the compactions a previous attempt finished.
-    ``long_tries`` (the deposition, whose tries are long): when the first try is too dense, try twice its
-    friction before the largest (it saves the try at the largest friction when the target is near), and
-    interpolate in ln t, where the settled porosity is closer to linear, the first time without the pull
-    to the midpoint (docs/polyhedra.md, "Initial fabric (Table 5)")."""
-    porosity = check_number("porosity", porosity, **POROSITY)
-    if target_measure not in POROSITY_MEASURES:
-        raise ValueError(f"porosity_measure = {target_measure!r}: must be one of {', '.join(POROSITY_MEASURES)}")
-    porosity_of = POROSITY_MEASURES[target_measure]
-    p0 = check_number("p0", p0, 0.0, None, lo_open=True)
-    tol = check_number("tol", tol, 0.0, None, lo_open=True)
-    prep = Preparation(porosity)
-    known = {}
+class _Tries:
+    """The tries of one tuning, by knob t: the compaction (replayed from ``store`` where a previous attempt
+    finished it; remade from its seed where only its porosity was kept) and its porosity; and the porosity
+    it settles to once the test's ``law`` is restored and the sample re-equilibrated at p0 (``restore``:
+    p0, stress_tol, unbalanced_tol)."""
 
-    top = 2.0 if mu_r_max > 0.0 else 1.0
+    def __init__(self, make, porosity_of, prep, store, mu_max, mu_r_max, law, restore):
+        self.make, self.porosity_of, self.prep, self.store = make, porosity_of, prep, store
+        self.mu_max, self.mu_r_max, self.law, self.restore = mu_max, mu_r_max, law, restore
+        self.known = {}  # t -> [compacted sim or None, n, steps, settled n or None, replayed (n, steps) or None]
+        self.kept = None  # (t, restored sim) of the best try settled so far
+        self.on_settled = False  # phase 2: the best try is the one whose settled porosity is closest
 
-    def n_at(t):
-        if t not in known:
-            mu, mu_r = _frictions(t, mu_max, mu_r_max)
-            done = store.get(t) if store is not None else None
+    def frictions(self, t):
+        return _frictions(t, self.mu_max, self.mu_r_max)
+
+    def best(self) -> float:
+        target = self.prep.target
+        if self.on_settled:
+            return min((t for t in self.known if self.known[t][3] is not None),
+                       key=lambda t: abs(self.known[t][3] - target))
+        return min(self.known, key=lambda t: abs(self.known[t][1] - target))
+
+    def _put(self, t, settled=None):
+        if self.store is not None:
+            sim, n, steps = self.known[t][:3]
+            self.store.put(t, sim, n, steps, best=self.best(), settled=settled)
+
+    def compacted(self, t) -> float:
+        if t not in self.known:
+            done = self.store.get(t) if self.store is not None else None
             if done is not None:
-                sim, n, steps = done
+                sim, n, steps, replayed = done
             else:
-                sim = make(mu, mu_r)
-                n, steps = porosity_of(sim), sim.step_count
-            prep.tries.append((mu, mu_r, n, steps))
-            prep.steps += steps
-            known[t] = (sim, n)
-            if store is not None and done is None:
-                store.put(t, sim, n, steps, best=min(known, key=lambda k: abs(known[k][1] - porosity)))
-        return known[t][1]
+                sim = self.make(*self.frictions(t))
+                n, steps, replayed = self.porosity_of(sim), sim.step_count, None
+            self.prep.tries.append((*self.frictions(t), n, steps))
+            self.prep.steps += steps
+            self.known[t] = [sim, n, steps, None, replayed]
+            if done is None:
+                self._put(t)
+        return self.known[t][1]
+
+    def restored(self, t) -> tuple[Simulation, int]:
+        """The compaction at ``t`` with the test's law, re-equilibrated at p0, and the steps that took."""
+        entry = self.known[t]
+        if self.kept is not None and self.kept[0] == t:
+            return self.kept[1], 0
+        if entry[0] is None:
+            entry[0] = self.make(*self.frictions(t))  # seeded: the same state
+        sim = copy.deepcopy(entry[0])  # the compaction stays as it was (the store may keep it)
+        sim.law = self.law
+        return sim, packing.equilibrate(sim, *self.restore)
+
+    def settled(self, t) -> float:
+        self.compacted(t)
+        entry = self.known[t]
+        if entry[3] is None:
+            if entry[4] is not None:
+                n, steps = entry[4]
+            else:
+                sim, steps = self.restored(t)
+                n = self.porosity_of(sim)
+            entry[3] = n
+            self.prep.settled.append((*self.frictions(t), n, steps))
+            self.prep.steps += steps
+            if entry[4] is None:
+                if self.best() == t or not self.on_settled:
+                    self.kept = (t, sim)
+                self._put(t, settled=(n, steps))
+        return entry[3]
+
+
+def _narrow(n_at, porosity, lo, hi, done, more, in_log=False, pulled=True) -> None:
+    """Narrow the bracket [lo, hi] of the knob around ``porosity`` (n_at(lo) < porosity < n_at(hi)) until
+    ``done()`` or not ``more()``."""
+    while not done() and more():
+        mid = _interpolated(lo, hi, n_at(lo), n_at(hi), porosity, in_log and lo > 0.0, pulled)
+        pulled = True
+        if n_at(mid) < porosity:
+            lo = mid
+        else:
+            hi = mid
+
+
+def _compaction_knob(tries, porosity, p0, tol, top, max_tries, what, long_tries) -> float:
+    """Phase 1: the knob whose compaction porosity is ``porosity`` ± ``tol``."""
+    n_at, known, prep = tries.compacted, tries.known, tries.prep
 
     def done():
         return min(abs(v[1] - porosity) for v in known.values()) <= tol
 
     # bracket the target, starting from a typical friction; μ = 0 and μ = mu_max are only tried when
     # needed (the frictionless packing is the slowest to settle)
-    start = 0.1 / mu_max if mu_max > 0.1 else 1.0
+    start = 0.1 / tries.mu_max if tries.mu_max > 0.1 else 1.0
     if n_at(start) > porosity:
         lo_mu, hi_mu = 0.0, start
         if n_at(0.0) > porosity + tol:
@@ -156,24 +209,79 @@ def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max:
                 lo_mu = 2.0 * start
         if not done() and n_at(hi_mu) < porosity - tol:
             raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; {what} "
-                             f"with friction {mu_max:g} and rolling friction {mu_r_max:g} gives "
+                             f"with friction {tries.mu_max:g} and rolling friction {tries.mu_r_max:g} gives "
                              f"{known[top][1]:.4f}, allowed range [..., {known[top][1] + tol:.4f}]")
-    pulled = not long_tries
-    while not done() and len(prep.tries) < max_tries:
-        mid = _interpolated(lo_mu, hi_mu, n_at(lo_mu), n_at(hi_mu), porosity, long_tries and lo_mu > 0.0, pulled)
-        pulled = True
-        if n_at(mid) < porosity:
-            lo_mu = mid
-        else:
-            hi_mu = mid
+    _narrow(n_at, porosity, lo_mu, hi_mu, done, lambda: len(prep.tries) < max_tries,
+            in_log=long_tries, pulled=not long_tries)
     if not done():
         raise _not_reached(porosity, tol, max_tries, prep.tries, {t: v[1] for t, v in known.items()})
-    best = min(known, key=lambda t: abs(known[t][1] - porosity))
+    return min(known, key=lambda t: abs(known[t][1] - porosity))
+
+
+def _settled_knob(tries, porosity, p0, tol, first, top, max_tries, what, long_tries) -> float:
+    """Phase 2: the knob whose compaction settles, with the test's friction, to ``porosity`` ± ``tol``,
+    bracketed from phase 1's knob ``first`` (which misses) and the next compaction tried on the side of the
+    target, or the end of the knob (t = ``top`` or 0)."""
+    n_at, known, prep, law = tries.settled, tries.known, tries.prep, tries.law
+    tries.on_settled = True
+
+    def done():
+        return min(abs(v[3] - porosity) for v in known.values() if v[3] is not None) <= tol
+
+    looser = n_at(first) < porosity  # the sample settled denser than asked: more friction
+    ends = sorted((t for t in known if t > first), reverse=False) + [top] if looser else \
+        sorted((t for t in known if t < first), reverse=True) + [0.0]
+    for end in ends:
+        if done() or (n_at(end) >= porosity) == looser:
+            break
+    n_end = n_at(end)
+    with_law = f"with their test friction (mu {law.mu:g}, mu_r {law.mu_r:g}) at p0 = {p0:g} Pa"
+    if looser and n_end < porosity - tol:
+        raise ValueError(f"porosity = {porosity:g}: too loose for these spheres {with_law}; {what} with friction "
+                         f"{tries.mu_max:g} and rolling friction {tries.mu_r_max:g} gives {known[top][1]:.4f} "
+                         f"and settles to {n_end:.4f} (e0 {n_end / (1.0 - n_end):.3f}) once the test's friction is "
+                         f"restored, allowed range [..., {n_end + tol:.4f}]")
+    if not looser and n_end > porosity + tol:
+        raise ValueError(f"porosity = {porosity:g}: too dense for these spheres {with_law}; frictionless {what} "
+                         f"settles to {n_end:.4f}, allowed range [{n_end - tol:.4f}, ...]")
+    lo, hi = sorted((first, end))
+    _narrow(n_at, porosity, lo, hi, done, lambda: len(prep.settled) < max_tries, in_log=long_tries)
+    if not done():
+        raise _not_reached(porosity, tol, max_tries, prep.settled,
+                           {t: v[3] for t, v in known.items() if v[3] is not None}, " once the test's friction is restored")
+    return tries.best()
+
+
+def _tune(make, porosity: float, p0: float, law: ContactLaw, tol: float, mu_max: float, mu_r_max: float,
+          max_tries: int, stress_tol: float, unbalanced_tol: float, what: str,
+          store=None, target_measure: str = "global", long_tries: bool = False) -> tuple[Simulation, Preparation]:
+    """Tune the preparation frictions of ``make(mu, mu_r) -> sim`` until the porosity at p0 with the test's
+    ``law`` restored is within ``tol`` (Section 2.4: the friction is tuned "to reach the same initial
+    porosity" as the test). One knob t in [0, 2] raises the friction μ up to ``mu_max``, then the rolling
+    friction μr up to ``mu_r_max`` (Section 2.4 tunes both), so that porosity grows with t.
+    Phase 1 tunes t on the compaction's porosity. A loose packing made with much friction settles once the
+    test's lower friction is restored; if it then misses the target, phase 2 tunes t on the settled
+    porosity, between phase 1's knob and the top, and refuses a target looser than the top settles to.
+    ``target_measure`` names the porosity that must hit the target (:data:`POROSITY_MEASURES`). ``store`` (a
+    :class:`grainlab.experiments.checkpoint.TuningStore`) replays the compactions a previous attempt finished.
+    ``long_tries`` (the deposition, whose tries are long): when the first try is too dense, try twice its
+    friction before the largest (it saves the try at the largest friction when the target is near), and
+    interpolate in ln t, where the settled porosity is closer to linear, the first time without the pull
+    to the midpoint (docs/polyhedra.md, "Initial fabric (Table 5)")."""
+    porosity = check_number("porosity", porosity, **POROSITY)
+    if target_measure not in POROSITY_MEASURES:
+        raise ValueError(f"porosity_measure = {target_measure!r}: must be one of {', '.join(POROSITY_MEASURES)}")
+    p0 = check_number("p0", p0, 0.0, None, lo_open=True)
+    tol = check_number("tol", tol, 0.0, None, lo_open=True)
+    prep = Preparation(porosity)
+    tries = _Tries(make, POROSITY_MEASURES[target_measure], prep, store, mu_max, mu_r_max, law,
+                   (p0, stress_tol, unbalanced_tol))
+    top = 2.0 if mu_r_max > 0.0 else 1.0
+    best = _compaction_knob(tries, porosity, p0, tol, top, max_tries, what, long_tries)
+    if abs(tries.settled(best) - porosity) > tol:
+        best = _settled_knob(tries, porosity, p0, tol, best, top, max_tries, what, long_tries)
     prep.mu_compaction, prep.mu_r_compaction = _frictions(best, mu_max, mu_r_max)
-    sim = known[best][0]
-    sim.law = law
-    prep.steps += packing.equilibrate(sim, p0, stress_tol, unbalanced_tol)
-    return sim, prep
+    return tries.restored(best)[0], prep
 
 
 def prepare_isotropic(radius: np.ndarray, porosity: float, p0: float, law: ContactLaw, seed: int = 0,

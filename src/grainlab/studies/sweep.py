@@ -217,6 +217,27 @@ def _read_summary(folder: Path):
         return None
 
 
+def _outdated(summary: dict | None) -> bool:
+    """A complete run of a grainlab before 0.11 (whose summary lists no ``preparation.settled``) that started
+    away from its porosity: the sample it prepared settled once the test's friction was restored. grainlab
+    0.11 holds the porosity with the test's friction, so the run is redone."""
+    prepared = summary.get("preparation") if summary else None  # None: a run on a stored sample
+    if not isinstance(prepared, dict) or "settled" in prepared or summary.get("status") != "complete":
+        return False
+    inputs, initial = summary.get("inputs", {}), summary.get("initial", {})
+    key = "local_porosity" if inputs.get("porosity_measure") == "local" else "porosity"
+    try:
+        return abs(initial[key] - inputs["porosity"]) > inputs["porosity_tol"]
+    except (KeyError, TypeError):
+        return False
+
+
+def _reusable_summary(folder: Path):
+    """The run's summary, or None if it is missing, unreadable or :func:`_outdated`."""
+    summary = _read_summary(folder)
+    return None if _outdated(summary) else summary
+
+
 def _dig(d, keys):
     for k in keys:
         if not isinstance(d, dict) or k not in d:
@@ -257,12 +278,12 @@ def execute(job: Job, threads: int = 1, retry_failed: bool = False) -> dict:
     try:
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         folder = job.folder
-        summary = _read_summary(folder)
+        summary = _reusable_summary(folder)
         status = summary.get("status") if summary else None
         if status == "complete" or (status == "failed" and not retry_failed):
             return row_of(job, summary, worker=worker)
         folder.mkdir(parents=True, exist_ok=True)
-        resumable = (folder / "run.json").is_file() and status != "failed"
+        resumable = (folder / "run.json").is_file() and status != "failed" and not _outdated(_read_summary(folder))
         with open(folder / ATTEMPTS, "a") as f:
             f.write(json.dumps({"worker": worker, "pid": os.getpid(), "resume": resumable,
                                 "time": datetime.datetime.now().isoformat(timespec="seconds")}) + "\n")
@@ -424,7 +445,7 @@ class Sweeper:
         rows = self.rows
         for j in jobs:
             self.jobs.setdefault(j.id, j)
-            rows[j.id] = row_of(j, _read_summary(j.folder))
+            rows[j.id] = row_of(j, _reusable_summary(j.folder))
         todo = list({j.id: j for j in jobs if not (rows[j.id]["status"] == "complete"
                                                    or (rows[j.id]["status"] == "failed" and not retry_failed))}.values())
         varied = sorted({k for j in self.jobs.values() for k in j.varied})
