@@ -45,7 +45,9 @@ def _not_run(folder: Path) -> dict:
     """The row of a run that ended before its loading (a refused preparation): its reason."""
     summary = json.loads((folder / "summary.json").read_text())
     cfg, n = summary["inputs"], summary["inputs"]["porosity"]
-    reason = summary.get("reason", summary.get("status", "?")).replace("before the loading: bad input: ", "")
+    reason = summary.get("reason", summary.get("status", "?"))
+    for prefix in ("before the loading: ", "bad input: "):
+        reason = reason.removeprefix(prefix)
     return {"test": cfg["path"], "e0": round(n / (1 - n), 3), "p0_kPa": cfg["p0"] / 1e3, "grade": "not run",
             "failed": reason.replace("|", "/")}
 
