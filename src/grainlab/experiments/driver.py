@@ -81,13 +81,19 @@ def resume(out, progress: bool | None = None, checkpoint_every: float | None = N
         return driver.go(tx=tx)
 
 
+def porosity_reached(cfg: dict, initial: dict) -> float | None:
+    """The porosity the test starts at (the measure ``cfg`` targets), if it is outside the tolerance of the
+    porosity asked; None if within."""
+    n = initial["local_porosity" if cfg.get("porosity_measure") == "local" else "porosity"]
+    return None if abs(n - cfg["porosity"]) <= cfg["porosity_tol"] else n
+
+
 def porosity_warning(cfg: dict, initial: dict) -> str | None:
     """Why the test does not start at the porosity asked, or None: the preparation holds it with the
     test's friction, then the sample is consolidated at p0 once more with the loading's settings (damping,
     wall friction), and a loose packing can settle there."""
-    key = "local_porosity" if cfg["porosity_measure"] == "local" else "porosity"
-    n = initial[key]
-    if abs(n - cfg["porosity"]) <= cfg["porosity_tol"]:
+    n = porosity_reached(cfg, initial)
+    if n is None:
         return None
     return (f"porosity = {cfg['porosity']:g} ± {cfg['porosity_tol']:g} was reached in the preparation with the test's "
             f"friction (mu {cfg['mu']:g}, mu_r {cfg['mu_r']:g}), but consolidated at p0 with the loading's damping "

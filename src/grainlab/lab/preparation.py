@@ -97,6 +97,18 @@ def _interpolated(lo, hi, n_lo, n_hi, porosity, in_log, pulled):
     return lo + (hi - lo) * 0.5 * (frac + 0.5)
 
 
+@dataclass
+class _Try:
+    """One compaction of a tuning: its state (None where replayed without it), porosity and steps; the
+    porosity it settles to with the test's friction (None until measured); the store's (n, steps) of that."""
+
+    sim: object
+    n: float
+    steps: int
+    settled: float | None = None
+    replayed: tuple | None = None
+
+
 class _Tries:
     """The tries of one tuning, by knob t: the compaction (replayed from ``store`` where a previous attempt
     finished it; remade from its seed where only its porosity was kept) and its porosity; and the porosity
@@ -106,7 +118,7 @@ class _Tries:
     def __init__(self, make, porosity_of, prep, store, mu_max, mu_r_max, law, restore):
         self.make, self.porosity_of, self.prep, self.store = make, porosity_of, prep, store
         self.mu_max, self.mu_r_max, self.law, self.restore = mu_max, mu_r_max, law, restore
-        self.known = {}  # t -> [compacted sim or None, n, steps, settled n or None, replayed (n, steps) or None]
+        self.known: dict[float, _Try] = {}
         self.kept = None  # (t, restored sim) of the best try settled so far
         self.on_settled = False  # phase 2: the best try is the one whose settled porosity is closest
 
@@ -116,14 +128,14 @@ class _Tries:
     def best(self) -> float:
         target = self.prep.target
         if self.on_settled:
-            return min((t for t in self.known if self.known[t][3] is not None),
-                       key=lambda t: abs(self.known[t][3] - target))
-        return min(self.known, key=lambda t: abs(self.known[t][1] - target))
+            return min((t for t in self.known if self.known[t].settled is not None),
+                       key=lambda t: abs(self.known[t].settled - target))
+        return min(self.known, key=lambda t: abs(self.known[t].n - target))
 
     def _put(self, t, settled=None):
         if self.store is not None:
-            sim, n, steps = self.known[t][:3]
-            self.store.put(t, sim, n, steps, best=self.best(), settled=settled)
+            entry = self.known[t]
+            self.store.put(t, entry.sim, entry.n, entry.steps, best=self.best(), settled=settled)
 
     def compacted(self, t) -> float:
         if t not in self.known:
@@ -135,39 +147,39 @@ class _Tries:
                 n, steps, replayed = self.porosity_of(sim), sim.step_count, None
             self.prep.tries.append((*self.frictions(t), n, steps))
             self.prep.steps += steps
-            self.known[t] = [sim, n, steps, None, replayed]
+            self.known[t] = _Try(sim, n, steps, replayed=replayed)
             if done is None:
                 self._put(t)
-        return self.known[t][1]
+        return self.known[t].n
 
     def restored(self, t) -> tuple[Simulation, int]:
         """The compaction at ``t`` with the test's law, re-equilibrated at p0, and the steps that took."""
         entry = self.known[t]
         if self.kept is not None and self.kept[0] == t:
             return self.kept[1], 0
-        if entry[0] is None:
-            entry[0] = self.make(*self.frictions(t))  # seeded: the same state
-        sim = copy.deepcopy(entry[0])  # the compaction stays as it was (the store may keep it)
+        if entry.sim is None:
+            entry.sim = self.make(*self.frictions(t))  # seeded: the same state
+        sim = copy.deepcopy(entry.sim)  # the compaction stays as it was (the store may keep it)
         sim.law = self.law
         return sim, packing.equilibrate(sim, *self.restore)
 
     def settled(self, t) -> float:
         self.compacted(t)
         entry = self.known[t]
-        if entry[3] is None:
-            if entry[4] is not None:
-                n, steps = entry[4]
+        if entry.settled is None:
+            if entry.replayed is not None:
+                n, steps = entry.replayed
             else:
                 sim, steps = self.restored(t)
                 n = self.porosity_of(sim)
-            entry[3] = n
+            entry.settled = n
             self.prep.settled.append((*self.frictions(t), n, steps))
             self.prep.steps += steps
-            if entry[4] is None:
+            if entry.replayed is None:
                 if self.best() == t or not self.on_settled:
                     self.kept = (t, sim)
                 self._put(t, settled=(n, steps))
-        return entry[3]
+        return entry.settled
 
 
 def _narrow(n_at, porosity, lo, hi, done, more, in_log=False, pulled=True) -> None:
@@ -187,7 +199,7 @@ def _compaction_knob(tries, porosity, p0, tol, top, max_tries, what, long_tries)
     n_at, known, prep = tries.compacted, tries.known, tries.prep
 
     def done():
-        return min(abs(v[1] - porosity) for v in known.values()) <= tol
+        return min(abs(v.n - porosity) for v in known.values()) <= tol
 
     # bracket the target, starting from a typical friction; μ = 0 and μ = mu_max are only tried when
     # needed (the frictionless packing is the slowest to settle)
@@ -196,7 +208,7 @@ def _compaction_knob(tries, porosity, p0, tol, top, max_tries, what, long_tries)
         lo_mu, hi_mu = 0.0, start
         if n_at(0.0) > porosity + tol:
             raise ValueError(f"porosity = {porosity:g}: too dense for these spheres at p0 = {p0:g} Pa; frictionless "
-                             f"{what} gives {known[0.0][1]:.4f}, allowed range [{known[0.0][1] - tol:.4f}, ...]")
+                             f"{what} gives {known[0.0].n:.4f}, allowed range [{known[0.0].n - tol:.4f}, ...]")
     else:
         # too dense at the start: with ``long_tries``, twice the friction next, a narrow bracket when the
         # target is near (the deposition's common case); the top (most friction, the loosest packing) only
@@ -210,12 +222,12 @@ def _compaction_knob(tries, porosity, p0, tol, top, max_tries, what, long_tries)
         if not done() and n_at(hi_mu) < porosity - tol:
             raise ValueError(f"porosity = {porosity:g}: too loose for these spheres at p0 = {p0:g} Pa; {what} "
                              f"with friction {tries.mu_max:g} and rolling friction {tries.mu_r_max:g} gives "
-                             f"{known[top][1]:.4f}, allowed range [..., {known[top][1] + tol:.4f}]")
+                             f"{known[top].n:.4f}, allowed range [..., {known[top].n + tol:.4f}]")
     _narrow(n_at, porosity, lo_mu, hi_mu, done, lambda: len(prep.tries) < max_tries,
             in_log=long_tries, pulled=not long_tries)
     if not done():
-        raise _not_reached(porosity, tol, max_tries, prep.tries, {t: v[1] for t, v in known.items()})
-    return min(known, key=lambda t: abs(known[t][1] - porosity))
+        raise _not_reached(porosity, tol, max_tries, prep.tries, {t: v.n for t, v in known.items()})
+    return min(known, key=lambda t: abs(known[t].n - porosity))
 
 
 def _settled_knob(tries, porosity, p0, tol, first, top, max_tries, what, long_tries) -> float:
@@ -226,10 +238,10 @@ def _settled_knob(tries, porosity, p0, tol, first, top, max_tries, what, long_tr
     tries.on_settled = True
 
     def done():
-        return min(abs(v[3] - porosity) for v in known.values() if v[3] is not None) <= tol
+        return min(abs(v.settled - porosity) for v in known.values() if v.settled is not None) <= tol
 
     looser = n_at(first) < porosity  # the sample settled denser than asked: more friction
-    ends = sorted((t for t in known if t > first), reverse=False) + [top] if looser else \
+    ends = sorted(t for t in known if t > first) + [top] if looser else \
         sorted((t for t in known if t < first), reverse=True) + [0.0]
     for end in ends:
         if done() or (n_at(end) >= porosity) == looser:
@@ -238,7 +250,7 @@ def _settled_knob(tries, porosity, p0, tol, first, top, max_tries, what, long_tr
     with_law = f"with their test friction (mu {law.mu:g}, mu_r {law.mu_r:g}) at p0 = {p0:g} Pa"
     if looser and n_end < porosity - tol:
         raise ValueError(f"porosity = {porosity:g}: too loose for these spheres {with_law}; {what} with friction "
-                         f"{tries.mu_max:g} and rolling friction {tries.mu_r_max:g} gives {known[top][1]:.4f} "
+                         f"{tries.mu_max:g} and rolling friction {tries.mu_r_max:g} gives {known[top].n:.4f} "
                          f"and settles to {n_end:.4f} (e0 {n_end / (1.0 - n_end):.3f}) once the test's friction is "
                          f"restored, allowed range [..., {n_end + tol:.4f}]")
     if not looser and n_end > porosity + tol:
@@ -248,7 +260,8 @@ def _settled_knob(tries, porosity, p0, tol, first, top, max_tries, what, long_tr
     _narrow(n_at, porosity, lo, hi, done, lambda: len(prep.settled) < max_tries, in_log=long_tries)
     if not done():
         raise _not_reached(porosity, tol, max_tries, prep.settled,
-                           {t: v[3] for t, v in known.items() if v[3] is not None}, " once the test's friction is restored")
+                           {t: v.settled for t, v in known.items() if v.settled is not None},
+                           " once the test's friction is restored")
     return tries.best()
 
 

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from grainlab.experiments import config, report
+from grainlab.experiments.driver import porosity_reached
 from grainlab import experiments
 from grainlab.io import results
 
@@ -224,10 +225,8 @@ def _outdated(summary: dict | None) -> bool:
     prepared = summary.get("preparation") if summary else None  # None: a run on a stored sample
     if not isinstance(prepared, dict) or "settled" in prepared or summary.get("status") != "complete":
         return False
-    inputs, initial = summary.get("inputs", {}), summary.get("initial", {})
-    key = "local_porosity" if inputs.get("porosity_measure") == "local" else "porosity"
     try:
-        return abs(initial[key] - inputs["porosity"]) > inputs["porosity_tol"]
+        return porosity_reached(summary["inputs"], summary["initial"]) is not None
     except (KeyError, TypeError):
         return False
 
@@ -278,12 +277,13 @@ def execute(job: Job, threads: int = 1, retry_failed: bool = False) -> dict:
     try:
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         folder = job.folder
-        summary = _reusable_summary(folder)
-        status = summary.get("status") if summary else None
+        summary = _read_summary(folder)
+        outdated = _outdated(summary)
+        status = summary.get("status") if summary and not outdated else None
         if status == "complete" or (status == "failed" and not retry_failed):
             return row_of(job, summary, worker=worker)
         folder.mkdir(parents=True, exist_ok=True)
-        resumable = (folder / "run.json").is_file() and status != "failed" and not _outdated(_read_summary(folder))
+        resumable = (folder / "run.json").is_file() and status != "failed" and not outdated
         with open(folder / ATTEMPTS, "a") as f:
             f.write(json.dumps({"worker": worker, "pid": os.getpid(), "resume": resumable,
                                 "time": datetime.datetime.now().isoformat(timespec="seconds")}) + "\n")
